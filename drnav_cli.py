@@ -1,0 +1,83 @@
+"""The ``drnav`` console script: one entry point, one subcommand per module.
+
+Each subcommand lives in the package it belongs to and exposes two functions::
+
+    def add_arguments(parser: argparse.ArgumentParser) -> None: ...
+    def run(args: argparse.Namespace) -> int: ...
+
+Only the chosen subcommand's module is imported, so ``drnav plan`` does not pay for torch or viser, and the
+packages keep their dependency rules (the agent never imports the server): this table names modules by string.
+A subcommand whose module is not installed is not offered.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+from collections.abc import Sequence
+
+# name -> (module, one-line help)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("server.demo", "start a server and N simulated agents on loopback"),
+    "server": ("server.cli", "run the mission-control server (FastAPI, viser, SQLite)"),
+    "agent": ("agent.control.cli", "run one robot's navigation agent on the bus"),
+    "bench": ("agent.bench.cli", "run an evaluation suite in-process and report SR/SPL"),
+    "plan": ("agent.planning.cli", "plan a path on a ROS map YAML and print JSON"),
+    "schemas": ("transport.cli_schemas", "print the JSON Schema of every wire message"),
+    "bus-echo": ("transport.cli_echo", "print decoded bus messages on a key expression as JSON lines"),
+}
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def available() -> dict[str, tuple[str, str]]:
+    """The subcommands whose module is present in this installation."""
+    out = {}
+    for name, (module, help_) in SUBCOMMANDS.items():
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except ModuleNotFoundError:
+            found = False
+        if found:
+            out[name] = (module, help_)
+    return out
+
+
+def _usage(cmds: dict[str, tuple[str, str]]) -> str:
+    lines = ["usage: drnav <command> [options]", "", "commands:"]
+    width = max((len(n) for n in cmds), default=0)
+    lines += [f"  {n.ljust(width)}  {h}" for n, (_, h) in cmds.items()]
+    lines += ["", "Run 'drnav <command> --help' for a command's options."]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cmds = available()
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage(cmds))
+        return 0 if argv else 2
+    name, rest = argv[0], argv[1:]
+    if name not in cmds:
+        sys.stderr.write(f"drnav: error: unknown command {name!r} (choose from {', '.join(cmds)})\n")
+        return 2
+    module = importlib.import_module(cmds[name][0])
+    parser = OneLineErrorParser(prog=f"drnav {name}", description=cmds[name][1])
+    module.add_arguments(parser)
+    args = parser.parse_args(rest)
+    try:
+        return int(module.run(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
