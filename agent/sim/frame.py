@@ -1,0 +1,80 @@
+"""What one simulated camera frame carries: images, intrinsics, pose sensor, and per-instance metadata.
+
+``Frame.visible`` holds ONLY the instances with at least one pixel in this frame, so a simulated detector
+built on it never sees the global scene. Mapping, policy and planning may read only ``rgb``, ``depth_m``,
+``intrinsics``, ``camera`` and ``pose``.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agent.geometry import CameraIntrinsics, CameraPose, Pose2D
+
+
+class Action(enum.Enum):
+    """Discrete actions of the RoboTHOR / PASTURE protocols."""
+
+    MOVE_AHEAD = "MoveAhead"
+    """Translate forward along the heading (0.25 m by default)."""
+    ROTATE_LEFT = "RotateLeft"
+    """Turn counter-clockwise (30 degrees by default)."""
+    ROTATE_RIGHT = "RotateRight"
+    """Turn clockwise (30 degrees by default)."""
+    LOOK_UP = "LookUp"
+    """Tilt the camera up one step (30 degrees by default), clamped to the tilt range."""
+    LOOK_DOWN = "LookDown"
+    """Tilt the camera down one step, clamped to the tilt range."""
+    STOP = "Stop"
+    """Declare that the target is reached; ends the episode."""
+
+
+@dataclass(frozen=True, slots=True)
+class InstanceMeta:
+    """Ground-truth metadata of one scene instance, as a camera-based perception model may learn it."""
+
+    id: int
+    """Instance id, as it appears in ``Frame.instance_ids``."""
+    category: str
+    """CamelCase RoboTHOR-style category, e.g. ``"Mug"``, ``"AlarmClock"``, ``"Sofa"``, ``"Floor"``."""
+    attributes: dict[str, str] = field(default_factory=dict)
+    """``color``, ``size`` (``small`` / ``medium`` / ``large``) and ``material``."""
+    relations: list[tuple[str, str]] = field(default_factory=list)
+    """Spatial relations from placement, e.g. ``("on", "Desk")``, ``("near", "Laptop")``, ``("under", "Bed")``."""
+    room_type: str = ""
+    """``Kitchen``, ``LivingRoom``, ``Bedroom``, ``Bathroom``, ``Office``, ``DiningRoom`` or ``Hallway``."""
+    room_id: int = -1
+    """Index of the room the instance is in (-1 if none)."""
+    structural: bool = False
+    """True for floor and wall surfaces (category ``Floor`` / ``Wall``)."""
+    hidden: bool = False
+    """True for objects placed under furniture, visible only from low or near viewpoints."""
+    description: str = ""
+    """Natural-language description, e.g. ``"small red mug on the desk near the laptop"``."""
+
+
+@dataclass(slots=True)
+class Frame:
+    """One egocentric observation."""
+
+    rgb: np.ndarray
+    """uint8 (H, W, 3) colour image."""
+    depth_m: np.ndarray
+    """float32 (H, W), metres along the optical axis; 0.0 where no surface was hit."""
+    instance_ids: np.ndarray
+    """int32 (H, W) instance id per pixel; -1 where no instance."""
+    visible: dict[int, InstanceMeta]
+    """Instances with at least one pixel in this frame, by id."""
+    intrinsics: CameraIntrinsics
+    """Pinhole intrinsics of ``rgb`` / ``depth_m``."""
+    camera: CameraPose
+    """Camera pose from the pose sensor (noisy when pose noise is on)."""
+    pose: Pose2D
+    """Robot pose-sensor reading in the map frame."""
+    step: int
+    """Number of actions taken in the episode before this frame."""
+    stamp_ns: int
+    """Unix nanoseconds (simulated clock)."""
