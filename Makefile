@@ -24,16 +24,16 @@ demo: $(STAMP)
 	$(BIN)/drnav demo $(ARGS)
 
 test: $(STAMP)
-	$(BIN)/ruff check agent server transport tests bench
+	$(BIN)/ruff check drnav_cli.py agent server transport tests bench
 	$(BIN)/python -m pytest -q $(ARGS)
 
 lint: $(STAMP)
-	$(BIN)/ruff check agent server transport tests bench
-	$(BIN)/ruff format --check agent server transport tests bench
+	$(BIN)/ruff check drnav_cli.py agent server transport tests bench
+	$(BIN)/ruff format --check drnav_cli.py agent server transport tests bench
 
 format: $(STAMP)
-	$(BIN)/ruff format agent server transport tests bench
-	$(BIN)/ruff check --fix agent server transport tests bench
+	$(BIN)/ruff format drnav_cli.py agent server transport tests bench
+	$(BIN)/ruff check --fix drnav_cli.py agent server transport tests bench
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -62,9 +62,12 @@ def _usage(cmds: dict[str, tuple[str, str]]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     cmds = available()
-    if not argv or argv[0] in ("-h", "--help"):
+    if not argv:
+        sys.stderr.write(_usage(cmds) + "\n")
+        return 2
+    if argv[0] in ("-h", "--help"):
         print(_usage(cmds))
-        return 0 if argv else 2
+        return 0
     name, rest = argv[0], argv[1:]
     if name not in cmds:
         sys.stderr.write(f"drnav: error: unknown command {name!r} (choose from {', '.join(cmds)})\n")
