@@ -1,0 +1,158 @@
+"""Navigation methods as plugins, registered by name, and the types the harness hands them.
+
+A method module registers a factory::
+
+    @register_method("name")                 # or register_method("name", factory, privileged=False)
+    def make(ctx: MethodContext) -> Method: ...
+
+The harness calls the factory ONCE per worker process and then, for every episode, ``reset(task, frame)``
+followed by ``act(frame)`` until the method returns ``Action.STOP`` or the step budget runs out. Because a
+worker runs an arbitrary subset of episodes, a method that uses randomness must reseed from ``task.seed`` in
+``reset`` so that results do not depend on the worker layout (and a resumed run equals an uninterrupted one).
+
+``MethodContext.privileged`` is ``None`` unless the method was registered with ``privileged=True`` (the
+``oracle``); then it is a :class:`Privileged` holder whose fields the harness fills before each ``reset``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+from agent.sim.frame import Action, Frame
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class EpisodeTask:
+    """What a navigation method is told about one episode. No target positions."""
+
+    suite: str
+    """``robothor`` or ``pasture``."""
+    split: str
+    """Split name (``val`` for robothor; a PASTURE split such as ``hidden-distract``)."""
+    episode_id: str
+    """Stable id, e.g. ``pasture:spatial:0:17``."""
+    seed: int
+    """Per-episode seed; methods that use randomness reseed from it in ``reset``."""
+    target_category: str
+    """CamelCase category of the goal, e.g. ``"Mug"``."""
+    description: str | None
+    """Instance description in the appearance, spatial and hidden splits; None in robothor and uncommon."""
+    instance_specific: bool
+    """True when only one specific instance counts (the one described)."""
+    max_steps: int
+    """Step budget (500 robothor, 250 pasture)."""
+    success_distance_m: float
+    """Horizontal success radius (1.0 m)."""
+    hfov_deg: float
+    """Horizontal field of view of the camera, degrees."""
+    width: int
+    """Image width, pixels."""
+    height: int
+    """Image height, pixels."""
+
+
+@dataclass(slots=True)
+class Privileged:
+    """Ground-truth access, filled by the harness only for methods registered with ``privileged=True``.
+
+    ``scene`` is the :class:`agent.sim.Scene`, ``episode`` the :class:`agent.sim.Episode` (target instance
+    ids, start pose), ``env`` the live :class:`agent.sim.SimEnv` and ``goal_field`` the
+    :class:`agent.sim.GeodesicField` of the success region. Set before every ``reset``.
+    """
+
+    scene: Any = None
+    episode: Any = None
+    env: Any = None
+    goal_field: Any = None
+
+
+@dataclass(slots=True)
+class MethodContext:
+    """Handed to a method factory once per worker process."""
+
+    seed: int
+    """Run seed (``--seed``)."""
+    options: dict[str, str] = field(default_factory=dict)
+    """``perception_profile``, ``initiator``, ``validator``, ``planner`` (when given) and ``--method-opt k=v``."""
+    privileged: Privileged | None = None
+    """Ground-truth access; None unless the method is registered with ``privileged=True``."""
+
+
+@runtime_checkable
+class Method(Protocol):
+    """A navigation policy driven by the harness."""
+
+    def reset(self, task: EpisodeTask, frame: Frame) -> None: ...
+
+    def act(self, frame: Frame) -> Action: ...
+
+
+MethodFactory = Callable[[MethodContext], Method]
+
+
+@dataclass(frozen=True, slots=True)
+class MethodSpec:
+    """A registered method."""
+
+    name: str
+    factory: MethodFactory
+    privileged: bool
+
+
+_REGISTRY: dict[str, MethodSpec] = {}
+_LOADED = False
+
+
+def register_method(
+    name: str, factory: MethodFactory | None = None, *, privileged: bool = False
+) -> Callable[[MethodFactory], MethodFactory] | MethodFactory:
+    """Register ``factory`` under ``name``; usable as ``@register_method("name")`` or called directly."""
+
+    def deco(f: MethodFactory) -> MethodFactory:
+        if not name or not isinstance(name, str):
+            raise ValueError(f"method name must be a non-empty string, got {name!r}")
+        _REGISTRY[name] = MethodSpec(name=name, factory=f, privileged=privileged)
+        return f
+
+    if factory is not None:
+        return deco(factory)
+    return deco
+
+
+def _load_plugins() -> None:
+    """Import the built-in methods, then the agent's ``agent.control.bench_methods`` if it exists."""
+    global _LOADED
+    if _LOADED:
+        return
+    _LOADED = True
+    importlib.import_module("agent.bench.methods")
+    try:
+        found = importlib.util.find_spec("agent.control.bench_methods") is not None
+    except ModuleNotFoundError:
+        found = False
+    if found:
+        try:
+            importlib.import_module("agent.control.bench_methods")
+        except Exception:  # a broken plugin must not hide the built-in methods
+            log.exception("could not import agent.control.bench_methods")
+
+
+def available_methods() -> list[str]:
+    """Names of every registered method (built-in and plugins)."""
+    _load_plugins()
+    return sorted(_REGISTRY)
+
+
+def get_method_spec(name: str) -> MethodSpec:
+    """The registered method ``name``; KeyError with the known names if there is none."""
+    _load_plugins()
+    if name not in _REGISTRY:
+        raise KeyError(f"unknown method {name!r} (known: {', '.join(sorted(_REGISTRY))})")
+    return _REGISTRY[name]
