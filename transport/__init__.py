@@ -1,11 +1,44 @@
 """drnav's transport: the only package that imports zenoh.
 
-Modules: ``messages`` (every wire message), ``keys`` (key expressions), ``codec`` (wire framing, map tiles,
-JPEG), ``bus`` (the Zenoh session wrapper).
+Modules: ``messages`` (every wire message), ``keys`` (key expressions), ``codec`` (wire framing, JPEG),
+``mapstream`` (tile keyframes and deltas), ``bus`` (the Zenoh session wrapper), ``follow`` (a map follower for
+receivers), ``errors`` (the exception tree).
 """
 
 from __future__ import annotations
 
-from transport import messages
+from transport import codec, keys, messages
+from transport.bus import QOS, Bus, BusHandle, TopicQoS
+from transport.codec import DecodeError
+from transport.config import DEFAULT_PORT, BusConfig
+from transport.errors import BusClosedError, BusError, BusTimeoutError, NoResponderError, RemoteError
+from transport.follow import MapFollower
+from transport.mapstream import MapApplyResult, MapStreamDecoder, MapStreamEncoder, MapTileCache
+from transport.messages import MapCell
+from transport.stats import BusStats, KeyStats
 
-__all__ = ["messages"]
+__all__ = [
+    "DEFAULT_PORT",
+    "QOS",
+    "Bus",
+    "BusClosedError",
+    "BusConfig",
+    "BusError",
+    "BusHandle",
+    "BusStats",
+    "BusTimeoutError",
+    "DecodeError",
+    "KeyStats",
+    "MapApplyResult",
+    "MapCell",
+    "MapFollower",
+    "MapStreamDecoder",
+    "MapStreamEncoder",
+    "MapTileCache",
+    "NoResponderError",
+    "RemoteError",
+    "TopicQoS",
+    "codec",
+    "keys",
+    "messages",
+]

@@ -15,6 +15,7 @@ costs a small fraction of re-sending the grid. Each tile is an 8-bit grayscale P
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -307,3 +308,43 @@ class MapStreamDecoder:
         return ""
 
     _ts: int = 64
+
+
+class MapTileCache:
+    """The current map as its compressed tiles, kept from the updates themselves (no PNG work).
+
+    The bus keeps one per robot it publishes maps for, so it can answer a late joiner's snapshot with a
+    keyframe of exactly what was streamed; its ``seq`` lets the receiver continue with the next delta.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._last: MapUpdate | None = None
+        self._tiles: dict[tuple[str, int, int], bytes] = {}
+
+    def apply(self, upd: MapUpdate) -> None:
+        """Record an update as sent (in order)."""
+        with self._lock:
+            if (
+                upd.kind == "keyframe"
+                or self._last is None
+                or self._geometry(upd) != self._geometry(self._last)
+            ):
+                self._tiles = {}
+            for t in upd.tiles:
+                self._tiles[(t.layer, t.ti, t.tj)] = t.png
+            self._last = upd
+
+    def keyframe(self) -> MapUpdate | None:
+        """A keyframe of the current map (None before any update)."""
+        with self._lock:
+            if self._last is None:
+                return None
+            tiles = [
+                MapTile(layer=layer, ti=ti, tj=tj, png=png) for (layer, ti, tj), png in self._tiles.items()
+            ]
+            return self._last.model_copy(update={"kind": "keyframe", "tiles": tiles})
+
+    @staticmethod
+    def _geometry(u: MapUpdate) -> tuple[float, float, float, int, int, int]:
+        return (u.res_m, u.origin_x_m, u.origin_y_m, u.width, u.height, u.tile_size)

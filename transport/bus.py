@@ -1,0 +1,576 @@
+"""The bus: one object owning one Zenoh session, speaking drnav messages.
+
+- ``publish(robot_id, msg)`` sends on ``drnav/<robot_id>/<topic>`` with the topic's QoS (``QOS`` below). The
+  bus numbers ``seq`` per key when the message leaves it at 0 and fills in ``robot_id``.
+- ``subscribe(key_expr, callback)`` delivers ``callback(robot_id, msg)`` on one worker thread per
+  subscription, behind a bounded queue that drops the oldest telemetry. MissionEvents are never dropped from
+  the queue, and subscriptions that may carry events or state use Zenoh's advanced subscriber: history from
+  the publishers' caches (late joiners, restarted servers) and miss detection with recovery.
+- ``serve`` / ``request``: query/reply with typed errors (``transport.errors``).
+- ``declare_alive`` / ``watch_alive``: liveliness tokens on ``drnav/<robot_id>/alive``.
+- ``snapshot(robot_id)``: the latest state, map keyframe, frontiers and path this bus published for a robot;
+  ``serve(robot_id, "snapshot")`` with no handler answers late joiners with it.
+
+Bad payloads never raise: they are dropped, logged once per key per minute, and counted in ``bus.stats``.
+After ``close()`` (idempotent, also run at exit) callbacks are no longer called and publishing is a no-op.
+"""
+
+from __future__ import annotations
+
+import atexit
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import zenoh
+import zenoh.ext as zext
+
+from transport import codec, keys, messages
+from transport.config import BusConfig
+from transport.errors import BusClosedError, BusTimeoutError, NoResponderError, RemoteError
+from transport.mapstream import MapTileCache
+from transport.messages import WireMessage
+from transport.stats import BusStats, LogLimiter, StatsRecorder
+
+log = logging.getLogger(__name__)
+
+MessageCallback = Callable[[str, WireMessage], None]
+"""``callback(robot_id, msg)``, called on the subscription's worker thread."""
+AliveCallback = Callable[[str, bool], None]
+"""``callback(robot_id, alive)``, called on the watcher's worker thread."""
+QueryHandler = Callable[[Any], WireMessage]
+"""``handler(request) -> reply``, called on a Zenoh thread; it may block briefly."""
+
+
+@dataclass(frozen=True)
+class TopicQoS:
+    """How one topic travels."""
+
+    congestion: Literal["drop", "block"]
+    """drop: the publisher drops under congestion (fresh telemetry matters more); block: it waits."""
+    priority: Literal["high", "data", "low"]
+    cache: int
+    """Samples an advanced publisher keeps for late joiners; 0 = plain publisher."""
+    lossless: bool = False
+    """Never dropped from subscriber queues, and miss detection with recovery."""
+    express: bool = False
+    """Sent without batching, for latency."""
+
+
+QOS: dict[str, TopicQoS] = {
+    "state": TopicQoS("drop", "high", cache=1, express=True),
+    "map": TopicQoS("block", "data", cache=0),
+    "frontiers": TopicQoS("drop", "data", cache=0),
+    "detections": TopicQoS("block", "data", cache=0),
+    "verdicts": TopicQoS("block", "data", cache=0),
+    "path": TopicQoS("drop", "data", cache=0),
+    "camera": TopicQoS("drop", "low", cache=0),
+    "events": TopicQoS("block", "high", cache=-1, lossless=True),  # cache = BusConfig.events_cache
+}
+"""QoS per topic. Late joiners get state from the cache and the map from the snapshot queryable."""
+
+_PRIORITY = {
+    "high": zenoh.Priority.INTERACTIVE_HIGH,
+    "data": zenoh.Priority.DATA,
+    "low": zenoh.Priority.DATA_LOW,
+}
+_CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionControl.BLOCK}
+
+
+class BusHandle:
+    """A declared subscription, queryable, token or watcher. ``close()`` is idempotent."""
+
+    def __init__(self, key_expr: str, undeclare: list[Any], worker: _Worker | None = None) -> None:
+        self.key_expr = key_expr
+        self._undeclare = undeclare
+        self._worker = worker
+        self._closed = False
+        self._bus: Bus | None = None
+
+    def close(self) -> None:
+        """Stop receiving; nothing is delivered after this returns (except a callback already running)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._worker is not None:
+            self._worker.closing = True
+        for entity in self._undeclare:
+            try:
+                entity.undeclare()
+            except Exception as e:  # already undeclared or session closed: nothing left to release
+                log.debug("undeclare of %s failed: %s", self.key_expr, e)
+        if self._worker is not None:
+            self._worker.stop(self._bus.config.close_timeout_s if self._bus else 2.0)
+        if self._bus is not None:
+            self._bus._forget(self)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def __enter__(self) -> BusHandle:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class _Worker:
+    """A bounded queue and one thread that hands its items to ``handle``, in order."""
+
+    def __init__(
+        self, name: str, queue_size: int, handle: Callable[[Any], None], on_drop: Callable[[Any], None]
+    ):
+        self._items: deque[tuple[Any, bool]] = deque()
+        self._cond = threading.Condition()
+        self._queue_size = max(1, queue_size)
+        self._handle = handle
+        self._on_drop = on_drop
+        self.closing = False
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def push(self, item: Any, droppable: bool) -> None:
+        """Queue an item; when full, the oldest droppable item goes (lossless items are never dropped)."""
+        dropped = None
+        with self._cond:
+            if self.closing:
+                return
+            if len(self._items) >= self._queue_size:
+                for i, (old, old_droppable) in enumerate(self._items):
+                    if old_droppable:
+                        dropped = old
+                        del self._items[i]
+                        break
+                if dropped is None and droppable:
+                    dropped, item = item, None
+            if item is not None:
+                self._items.append((item, droppable))
+                self._cond.notify()
+        if dropped is not None:
+            self._on_drop(dropped)
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while not self._items and not self.closing:
+                    self._cond.wait(timeout=0.5)
+                if self.closing:
+                    return
+                item, _ = self._items.popleft()
+            self._handle(item)
+
+    def stop(self, timeout_s: float) -> None:
+        with self._cond:
+            self.closing = True
+            self._items.clear()
+            self._cond.notify_all()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout_s)
+            if self._thread.is_alive():
+                log.warning(
+                    "%s still running a callback after %.1f s; leaving it", self._thread.name, timeout_s
+                )
+
+
+class _Latest:
+    """What this bus last published for one robot, to answer snapshot requests."""
+
+    def __init__(self) -> None:
+        self.state: messages.RobotState | None = None
+        self.frontiers: messages.Frontiers | None = None
+        self.path: messages.Path | None = None
+        self.map = MapTileCache()
+
+    def record(self, msg: WireMessage) -> None:
+        if isinstance(msg, messages.RobotState):
+            self.state = msg
+        elif isinstance(msg, messages.MapUpdate):
+            self.map.apply(msg)
+        elif isinstance(msg, messages.Frontiers):
+            self.frontiers = msg
+        elif isinstance(msg, messages.Path):
+            self.path = msg
+
+
+class Bus:
+    """One Zenoh session speaking drnav messages. Use as a context manager or call ``close()``."""
+
+    def __init__(self, config: BusConfig | None = None) -> None:
+        self.config = config or BusConfig()
+        self._session = zenoh.open(self.config.to_zenoh())
+        self._lock = threading.RLock()
+        self._closing = False
+        self._publishers: dict[str, Any] = {}
+        self._key_locks: dict[str, threading.Lock] = {}
+        self._seq: dict[str, int] = {}
+        self._handles: list[BusHandle] = []
+        self._latest: dict[str, _Latest] = {}
+        self._stats = StatsRecorder()
+        self._limiter = LogLimiter(log, self.config.log_interval_s)
+        atexit.register(self.close)
+
+    # ------------------------------------------------------------ lifecycle
+
+    @property
+    def closed(self) -> bool:
+        return self._closing
+
+    @property
+    def stats(self) -> BusStats:
+        """A copy of the counters: received, delivered, dropped_decode, dropped_queue, per key, ..."""
+        return self._stats.snapshot()
+
+    @property
+    def zid(self) -> str:
+        """This session's Zenoh id."""
+        return str(self._session.zid())
+
+    def close(self) -> None:
+        """Undeclare everything, stop delivery threads and close the session. Idempotent; never hangs."""
+        with self._lock:
+            if self._closing:
+                return
+            self._closing = True
+            handles, self._handles = list(self._handles), []
+            publishers, self._publishers = list(self._publishers.values()), {}
+        for h in reversed(handles):
+            h.close()
+        for pub in publishers:
+            try:
+                pub.undeclare()
+            except Exception as e:
+                log.debug("publisher undeclare failed: %s", e)
+        try:
+            self._session.close()
+        except Exception as e:
+            log.debug("session close failed: %s", e)
+        atexit.unregister(self.close)
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _add(self, handle: BusHandle) -> BusHandle:
+        handle._bus = self
+        with self._lock:
+            if self._closing:
+                handle.close()
+                raise BusClosedError("the bus is closed")
+            self._handles.append(handle)
+        return handle
+
+    def _forget(self, handle: BusHandle) -> None:
+        with self._lock:
+            if handle in self._handles:
+                self._handles.remove(handle)
+
+    # ------------------------------------------------------------ publish
+
+    def _publisher(self, key: str, topic: str) -> Any:
+        pub = self._publishers.get(key)
+        if pub is not None:
+            return pub
+        qos = QOS[topic]
+        common = {
+            "congestion_control": _CONGESTION[qos.congestion],
+            "priority": _PRIORITY[qos.priority],
+            "express": qos.express,
+            "reliability": zenoh.Reliability.RELIABLE,
+        }
+        if qos.cache:
+            depth = self.config.events_cache if qos.cache < 0 else qos.cache
+            pub = zext.declare_advanced_publisher(
+                self._session,
+                key,
+                cache=zext.CacheConfig(depth),
+                sample_miss_detection=(
+                    zext.MissDetectionConfig(heartbeat=None, sporadic_heartbeat=self.config.heartbeat_s)
+                    if qos.lossless
+                    else None
+                ),
+                publisher_detection=True,
+                **common,
+            )
+        else:
+            pub = self._session.declare_publisher(key, **common)
+        self._publishers[key] = pub
+        return pub
+
+    def _stamp(self, robot_id: str, key: str, msg: WireMessage) -> WireMessage:
+        keys.validate_robot_id(robot_id)
+        if msg.robot_id and msg.robot_id != robot_id:
+            raise ValueError(f"message is about robot {msg.robot_id!r} but is sent as {robot_id!r}")
+        with self._lock:
+            seq = msg.seq or self._seq.get(key, 0) + 1
+            self._seq[key] = max(seq, self._seq.get(key, 0))
+        return msg.model_copy(update={"robot_id": robot_id, "seq": seq})
+
+    def publish(self, robot_id: str, msg: WireMessage) -> WireMessage | None:
+        """Publish a telemetry message on its topic; returns it as sent (seq, robot_id), None if closed."""
+        topic = messages.topic_of(msg)
+        key = keys.topic_key(robot_id, topic)
+        sent = self._stamp(robot_id, key, msg)
+        data = codec.encode(sent)
+        if len(data) > self.config.max_payload_bytes:
+            raise ValueError(f"{type(msg).__name__} of {len(data)} bytes exceeds max_payload_bytes")
+        with self._lock:
+            if self._closing:
+                log.debug("publish on %s after close ignored", key)
+                return None
+            pub = self._publisher(key, topic)
+            lock = self._key_locks.setdefault(key, threading.Lock())
+            latest = self._latest.setdefault(robot_id, _Latest())
+        with lock:
+            try:
+                pub.put(data)
+            except Exception as e:  # the session closed under us
+                if self._closing:
+                    return None
+                raise BusClosedError(f"publish on {key} failed: {e}") from e
+            latest.record(sent)
+        self._stats.published()
+        return sent
+
+    def snapshot(self, robot_id: str) -> messages.SnapshotReply:
+        """The latest state, map keyframe, frontiers and path this bus published for ``robot_id``."""
+        with self._lock:
+            latest = self._latest.get(keys.validate_robot_id(robot_id))
+        if latest is None:
+            return messages.SnapshotReply()
+        return messages.SnapshotReply(
+            state=latest.state, map=latest.map.keyframe(), frontiers=latest.frontiers, path=latest.path
+        )
+
+    # ------------------------------------------------------------ subscribe
+
+    def subscribe(
+        self,
+        key_expr: str,
+        callback: MessageCallback,
+        queue_size: int | None = None,
+        history: bool | None = None,
+    ) -> BusHandle:
+        """Deliver decoded messages on ``key_expr`` (``drnav/*/state``, ``drnav/sim-0/**``) to ``callback``.
+
+        ``history``: fetch what publishers cached (last state, recent events) on joining. None (default)
+        means yes when the key expression can match ``state`` or ``events``.
+        """
+        keys.validate_key_expr(key_expr)
+        if history is None:
+            history = any(zenoh.KeyExpr(key_expr).intersects(f"drnav/*/{t}") for t in ("state", "events"))
+        lossless = zenoh.KeyExpr(key_expr).intersects("drnav/*/events")
+        worker = _Worker(
+            f"drnav-sub:{key_expr}",
+            queue_size or self.config.queue_size,
+            lambda item: self._deliver(item, callback),
+            lambda item: self._stats.dropped_queue(item[0]),
+        )
+        handle = BusHandle(key_expr, [], worker)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if worker.closing or sample.kind != zenoh.SampleKind.PUT:
+                return
+            key = str(sample.key_expr)
+            self._stats.received(key)
+            if len(sample.payload) > self.config.max_payload_bytes:
+                self._drop(key, "oversized", f"payload of {len(sample.payload)} bytes")
+                return
+            worker.push((key, sample.payload.to_bytes()), droppable=not key.endswith("/events"))
+
+        if history or lossless:
+            sub = zext.declare_advanced_subscriber(
+                self._session,
+                key_expr,
+                on_sample,
+                history=zext.HistoryConfig(detect_late_publishers=True) if history else None,
+                recovery=zext.RecoveryConfig(periodic_queries=None, heartbeat=True) if lossless else None,
+            )
+            miss = sub.sample_miss_listener(lambda m: self._on_miss(key_expr, m))
+            handle._undeclare += [miss, sub]
+        else:
+            handle._undeclare.append(self._session.declare_subscriber(key_expr, on_sample))
+        return self._add(handle)
+
+    def _on_miss(self, key_expr: str, miss: Any) -> None:
+        self._stats.missed(int(miss.nb))
+        self._limiter.warn(key_expr, "missed", f"{miss.nb} sample(s) missed from {miss.source}; recovering")
+
+    def _drop(self, key: str, reason: str, detail: str) -> None:
+        self._stats.dropped_decode(key, reason)
+        self._limiter.warn(key, f"bad payload ({reason})", detail)
+
+    def _decode_for(self, key: str, payload: bytes) -> tuple[str, WireMessage] | None:
+        try:
+            parsed = keys.parse_key(key)
+        except ValueError as e:
+            self._drop(key, "bad_key", str(e))
+            return None
+        try:
+            msg = codec.decode(payload, max_bytes=self.config.max_payload_bytes)
+        except codec.DecodeError as e:
+            self._drop(key, e.reason, str(e))
+            return None
+        expected = messages.TOPICS.get(parsed.channel)
+        if type(msg) is not expected:
+            self._drop(key, "invalid", f"{type(msg).__name__} does not belong on topic {parsed.channel!r}")
+            return None
+        if msg.robot_id and msg.robot_id != parsed.robot_id:
+            self._drop(key, "invalid", f"message says robot {msg.robot_id!r}, key says {parsed.robot_id!r}")
+            return None
+        if not msg.robot_id:
+            msg.robot_id = parsed.robot_id
+        return parsed.robot_id, msg
+
+    def _deliver(self, item: tuple[str, bytes], callback: MessageCallback) -> None:
+        key, payload = item
+        decoded = self._decode_for(key, payload)
+        if decoded is None or self._closing:
+            return
+        try:
+            callback(*decoded)
+        except Exception:
+            self._stats.callback_error()
+            log.exception("subscriber callback for %s raised", key)
+            return
+        self._stats.delivered(key)
+
+    # ------------------------------------------------------------ query / reply
+
+    def serve(self, robot_id: str, name: str, handler: QueryHandler | None = None) -> BusHandle:
+        """Answer requests on ``drnav/<robot_id>/<name>`` with ``handler(request) -> reply``.
+
+        For ``snapshot`` the handler may be omitted: the bus answers from what it published.
+        """
+        key = keys.query_key(robot_id, name)
+        req_cls, rep_cls = messages.QUERYABLES[name]
+        if handler is None:
+            if name != "snapshot":
+                raise ValueError(f"serve({name!r}) needs a handler; only 'snapshot' has a default")
+            handler = lambda _req: self.snapshot(robot_id)  # noqa: E731
+        fn = handler
+        handle = BusHandle(key, [])
+
+        def on_query(query: zenoh.Query) -> None:
+            with query:
+                if handle.closed or self._closing:
+                    return
+                payload = query.payload.to_bytes() if query.payload is not None else b""
+                self._stats.received(key)
+                try:
+                    req = codec.decode(payload, max_bytes=self.config.max_payload_bytes)
+                    if type(req) is not req_cls:
+                        raise codec.DecodeError(
+                            "invalid", f"expected {req_cls.__name__}, got {type(req).__name__}"
+                        )
+                except codec.DecodeError as e:
+                    self._drop(key, e.reason, str(e))
+                    query.reply_err(f"bad request: {e}".encode())
+                    return
+                try:
+                    reply = fn(req)
+                    if not isinstance(reply, rep_cls):
+                        raise TypeError(
+                            f"handler returned {type(reply).__name__}, expected {rep_cls.__name__}"
+                        )
+                    data = codec.encode(self._stamp(robot_id, key, reply))
+                except Exception as e:
+                    self._stats.callback_error()
+                    log.exception("handler for %s failed", key)
+                    query.reply_err(f"handler failed: {type(e).__name__}: {e}".encode())
+                    return
+                query.reply(key, data)
+                self._stats.delivered(key)
+
+        handle._undeclare.append(self._session.declare_queryable(key, on_query))
+        return self._add(handle)
+
+    def request(self, robot_id: str, name: str, msg: WireMessage, timeout_s: float | None = None) -> Any:
+        """Send a request and return the reply message.
+
+        Raises NoResponderError at once if nobody serves the key, BusTimeoutError if no reply came within
+        ``timeout_s`` (default ``config.request_timeout_s``), RemoteError if the responder answered an error.
+        """
+        key = keys.query_key(robot_id, name)
+        req_cls, rep_cls = messages.QUERYABLES[name]
+        if not isinstance(msg, req_cls):
+            raise TypeError(f"{name!r} takes a {req_cls.__name__}, got {type(msg).__name__}")
+        if self._closing:
+            raise BusClosedError("the bus is closed")
+        timeout_s = self.config.request_timeout_s if timeout_s is None else timeout_s
+        data = codec.encode(self._stamp(robot_id, key, msg))
+        t0 = time.monotonic()
+        try:
+            replies = self._session.get(key, payload=data, timeout=timeout_s)
+        except Exception as e:
+            raise BusClosedError(f"request on {key} failed: {e}") from e
+        for reply in replies:
+            if reply.ok is not None:
+                try:
+                    out = codec.decode(reply.ok.payload.to_bytes(), max_bytes=self.config.max_payload_bytes)
+                except codec.DecodeError as e:
+                    raise RemoteError(key, f"undecodable reply: {e}") from None
+                if type(out) is not rep_cls:
+                    raise RemoteError(key, f"expected {rep_cls.__name__}, got {type(out).__name__}")
+                return out
+            err = reply.err.payload.to_bytes().decode("utf-8", "replace") if reply.err is not None else ""
+            if err == "Timeout":
+                raise BusTimeoutError(key, timeout_s)
+            raise RemoteError(key, err)
+        if time.monotonic() - t0 >= 0.95 * timeout_s:
+            raise BusTimeoutError(key, timeout_s)
+        raise NoResponderError(key)
+
+    # ------------------------------------------------------------ liveliness
+
+    def declare_alive(self, robot_id: str) -> BusHandle:
+        """Hold the liveliness token ``drnav/<robot_id>/alive`` until ``close()`` (or this process dies)."""
+        key = keys.alive_key(robot_id)
+        return self._add(BusHandle(key, [self._session.liveliness().declare_token(key)]))
+
+    def watch_alive(
+        self, callback: AliveCallback, history: bool = True, robot_id: str | None = None
+    ) -> BusHandle:
+        """Call ``callback(robot_id, alive)`` when a robot's token appears or goes (history: current ones too)."""
+        key_expr = keys.ALL_ALIVE if robot_id is None else keys.alive_key(robot_id)
+
+        def deliver(item: tuple[str, bool]) -> None:
+            if self._closing:
+                return
+            try:
+                callback(*item)
+            except Exception:
+                self._stats.callback_error()
+                log.exception("liveliness callback raised")
+
+        worker = _Worker(f"drnav-alive:{key_expr}", 1 << 30, deliver, lambda _item: None)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if worker.closing:
+                return
+            try:
+                parsed = keys.parse_key(str(sample.key_expr))
+            except ValueError as e:
+                self._limiter.warn(str(sample.key_expr), "bad liveliness key", str(e))
+                return
+            worker.push((parsed.robot_id, sample.kind == zenoh.SampleKind.PUT), droppable=False)
+
+        sub = self._session.liveliness().declare_subscriber(key_expr, on_sample, history=history)
+        return self._add(BusHandle(key_expr, [sub], worker))
+
+    def alive_robots(self, timeout_s: float = 1.0) -> list[str]:
+        """Robot ids whose liveliness token is currently up (a liveliness query)."""
+        out = []
+        for reply in self._session.liveliness().get(keys.ALL_ALIVE, timeout=timeout_s):
+            if reply.ok is not None:
+                try:
+                    out.append(keys.parse_key(str(reply.ok.key_expr)).robot_id)
+                except ValueError:
+                    continue
+        return sorted(set(out))
