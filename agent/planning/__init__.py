@@ -12,11 +12,15 @@ from agent.planning.costmap import (
     inflation_cost,
 )
 from agent.planning.fmm import FMMConfig, FMMPlanner
+from agent.planning.grid import GridConfig, GridPlanner
 from agent.planning.map_io import MapFileInfo, MapFormatError, OccupancyMap, load_map_yaml, save_map_yaml
+from agent.planning.medial_axis import MedialAxisConfig, MedialAxisPlanner
 from agent.planning.registry import PLANNERS, get_planner, register_planner
 from agent.planning.result import Planner, PlanResult, PlanStatus, path_length_m
 
 register_planner("fmm", FMMPlanner)
+register_planner("medial-axis", MedialAxisPlanner)
+register_planner("grid", GridPlanner)
 
 __all__ = [
     "FREE_SPACE",
@@ -27,8 +31,12 @@ __all__ = [
     "Costmap",
     "FMMConfig",
     "FMMPlanner",
+    "GridConfig",
+    "GridPlanner",
     "MapFileInfo",
     "MapFormatError",
+    "MedialAxisConfig",
+    "MedialAxisPlanner",
     "OccupancyMap",
     "PlanResult",
     "PlanStatus",

@@ -1,0 +1,100 @@
+"""Cost-aware grid baseline: 8-connected Dijkstra over cell penalties (``skimage.graph.MCP_Geometric``).
+
+A step between cells a and b costs ``length * (penalty_a + penalty_b) / 2`` with ``penalty = 1 + cost_weight *
+cost / 252`` (unknown cells count as ``unknown_cost``). Cells outside the start's 4-connected component are
+impassable, so the search agrees with the other planners on connectivity. The cumulative-cost field from the
+goal is cached per (map version, goal cells); a warm query is a traceback. The path is the raw cell chain
+(no smoothing), as a grid planner gives it."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from skimage.graph import MCP_Geometric
+
+from agent.planning.cache import VersionCache
+from agent.planning.costmap import Costmap
+from agent.planning.grid_ops import cell_penalty
+from agent.planning.query import MapData, build_map_data, elapsed_ms, prepare
+from agent.planning.result import PlanResult, PlanStatus
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    allow_unknown: bool = True
+    """Let paths enter unknown (255) cells."""
+    cost_weight: float = 2.0
+    """Penalty per unit of Nav2 cost: 1 + cost_weight * cost / 252."""
+    unknown_cost: int = 253
+    """Cost an unknown cell counts as."""
+    cache_size: int = 8
+    """Cost fields kept (one per map version and goal)."""
+
+
+@dataclass
+class _Field:
+    box: tuple[slice, slice]
+    mcp: MCP_Geometric
+    cum: np.ndarray
+
+
+class GridPlanner:
+    """8-connected cost-aware Dijkstra on the cost map."""
+
+    name = "grid"
+
+    def __init__(self, **config: object) -> None:
+        self.config = GridConfig(**config)  # type: ignore[arg-type]
+        if self.config.cost_weight < 0:
+            raise ValueError(f"cost_weight must be >= 0, got {self.config.cost_weight}")
+        self._maps: VersionCache[MapData] = VersionCache(2)
+        self._fields: VersionCache[_Field] = VersionCache(self.config.cache_size)
+
+    def _build_field(self, costmap: Costmap, md: MapData, component: int, goal_cells: np.ndarray) -> _Field:
+        box = md.boxes[component - 1]
+        assert box is not None
+        comp = md.labels[box] == component
+        pen = cell_penalty(costmap.cost[box], self.config.cost_weight, self.config.unknown_cost)
+        pen[~comp] = np.inf
+        mcp = MCP_Geometric(pen, fully_connected=True)
+        seeds = [(int(i - box[0].start), int(j - box[1].start)) for i, j in goal_cells]
+        cum, _ = mcp.find_costs(seeds)
+        return _Field(box=box, mcp=mcp, cum=cum)
+
+    def plan(
+        self,
+        costmap: Costmap,
+        start_xy_m: tuple[float, float],
+        goal_xy_m: tuple[float, float],
+        goal_tolerance_m: float = 0.0,
+    ) -> PlanResult:
+        t0 = time.perf_counter()
+        au = self.config.allow_unknown
+        md, cold_map = self._maps.get_or_build(costmap, au, lambda: build_map_data(costmap, au))
+        q = prepare(costmap, md, start_xy_m, goal_xy_m, goal_tolerance_m, self.name, t0)
+        if isinstance(q, PlanResult):
+            return q
+        key = (q.component, q.goal_cells.tobytes(), au)
+        field, cold = self._fields.get_or_build(
+            costmap, key, lambda: self._build_field(costmap, md, q.component, q.goal_cells)
+        )
+        box = field.box
+        s_local = (q.start_cell[0] - box[0].start, q.start_cell[1] - box[1].start)
+        if not np.isfinite(field.cum[s_local]):
+            return PlanResult.failure(
+                PlanStatus.UNREACHABLE, "the cost field did not reach the start", elapsed_ms(t0), self.name
+            )
+        cells = np.asarray(field.mcp.traceback(s_local), dtype=np.float64)[::-1]  # start ... goal cell
+        cells[:, 0] += box[0].start
+        cells[:, 1] += box[1].start
+        uv = cells[:, ::-1] + 0.5
+        end_cell = (int(cells[-1, 0]), int(cells[-1, 1]))
+        parts = [q.start_uv[None, :], uv[1:]]
+        if q.exact_goal and end_cell == q.goal_cell:
+            parts = [q.start_uv[None, :], uv[1:-1], q.goal_uv[None, :]] if len(uv) > 1 else parts
+            if len(uv) == 1:
+                parts.append(q.goal_uv[None, :])
+        path = np.concatenate(parts) * costmap.res_m + np.asarray(costmap.origin_xy_m)
+        return PlanResult.success(path, elapsed_ms(t0), self.name, cold=bool(cold or cold_map))
