@@ -1,0 +1,217 @@
+"""What a simulated camera model may perceive in one Frame: per-instance pixel statistics, the room seen,
+and whether an instance matches a goal description.
+
+Reads only ``Frame.instance_ids``, ``Frame.depth_m`` and ``Frame.visible`` (the instances in view), never the
+scene. Everything is computed from pixels that are in the image.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from agent.sim import Frame, InstanceMeta
+
+
+def require_frame(image: Any, backend: str) -> Frame:
+    """The simulated backends see only simulator frames; anything else is a caller bug."""
+    if not isinstance(image, Frame):
+        raise TypeError(
+            f"{backend}: expected an agent.sim.Frame (instance ids and visible metadata), got {type(image).__name__}"
+        )
+    return image
+
+
+@dataclass(frozen=True, slots=True)
+class InstanceView:
+    """How one visible instance appears in the frame."""
+
+    meta: InstanceMeta
+    area_px: int
+    """Visible pixels of the instance."""
+    box_xyxy: tuple[float, float, float, float]
+    """Tight pixel box of its visible pixels."""
+    distance_m: float
+    """Median depth of its visible pixels, metres."""
+    occlusion: float
+    """Fraction of its outline that borders a nearer surface or the image edge, 0-1: a proxy for how much
+    of it is hidden (occlusion boundaries are where depth jumps towards the camera)."""
+    mask: np.ndarray
+
+
+def instance_views(frame: Frame, min_area_px: int = 1) -> dict[int, InstanceView]:
+    """Statistics of each visible non-structural instance with at least ``min_area_px`` pixels."""
+    ids = frame.instance_ids
+    depth = frame.depth_m
+    out: dict[int, InstanceView] = {}
+    for iid, meta in frame.visible.items():
+        if meta.structural:
+            continue
+        mask = ids == iid
+        area = int(mask.sum())
+        if area < max(1, min_area_px):
+            continue
+        rows = np.flatnonzero(mask.any(axis=1))
+        cols = np.flatnonzero(mask.any(axis=0))
+        r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+        d_own = depth[mask]
+        d_own = d_own[d_own > 0]
+        dist = float(np.median(d_own)) if d_own.size else 0.0
+        occ = _occluded_boundary_fraction(ids, depth, iid, dist, r0, r1, c0, c1)
+        out[iid] = InstanceView(meta, area, (float(c0), float(r0), float(c1), float(r1)), dist, occ, mask)
+    return out
+
+
+def _occluded_boundary_fraction(
+    ids: np.ndarray, depth: np.ndarray, iid: int, dist_m: float, r0: int, r1: int, c0: int, c1: int
+) -> float:
+    h, w = ids.shape
+    pr0, pr1, pc0, pc1 = max(r0 - 1, 0), min(r1 + 1, h), max(c0 - 1, 0), min(c1 + 1, w)
+    # pad with a "nearer" sentinel so the image edge counts as an occluder (truncation)
+    pad = ((int(r0 == 0), int(r1 == h)), (int(c0 == 0), int(c1 == w)))
+    win_ids = np.pad(ids[pr0:pr1, pc0:pc1], pad, constant_values=-2)
+    win_d = np.pad(depth[pr0:pr1, pc0:pc1], pad, constant_values=0.0)
+    own = win_ids == iid
+    nearer = (win_ids == -2) | ((win_ids != iid) & (win_ids >= 0) & (win_d > 0) & (win_d < dist_m - 0.05))
+    boundary = np.zeros_like(own)
+    occluded = np.zeros_like(own)
+    core = own[1:-1, 1:-1]
+    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        nb_own = own[1 + dr : own.shape[0] - 1 + dr, 1 + dc : own.shape[1] - 1 + dc]
+        nb_near = nearer[1 + dr : own.shape[0] - 1 + dr, 1 + dc : own.shape[1] - 1 + dc]
+        boundary[1:-1, 1:-1] |= core & ~nb_own
+        occluded[1:-1, 1:-1] |= core & nb_near
+    n_boundary = int(boundary.sum())
+    return float(occluded.sum()) / n_boundary if n_boundary else 0.0
+
+
+def true_room(frame: Frame) -> str | None:
+    """The room type of the floor in view (by pixel majority), else of the walls; None if neither is seen."""
+    for category in ("Floor", "Wall"):
+        ids = [i for i, m in frame.visible.items() if m.structural and m.category == category]
+        if not ids:
+            continue
+        counts: dict[str, int] = {}
+        for i in ids:
+            rt = frame.visible[i].room_type
+            if rt:
+                counts[rt] = counts.get(rt, 0) + int((frame.instance_ids == i).sum())
+        if counts:
+            return max(counts, key=lambda k: counts[k])
+    return None
+
+
+def dominant_instance(
+    frame: Frame, box: tuple[float, float, float, float], min_fill: float = 0.1
+) -> int | None:
+    """The non-structural instance with the most pixels inside ``box``, if it fills ``min_fill`` of it."""
+    from agent.perception.imaging import box_slices
+
+    h, w = frame.instance_ids.shape
+    rows, cols = box_slices(box, w, h)
+    win = frame.instance_ids[rows, cols].ravel()
+    win = win[win >= 0]
+    if win.size == 0:
+        return None
+    vals, counts = np.unique(win, return_counts=True)
+    best, best_n = None, 0
+    for v, n in zip(vals.tolist(), counts.tolist(), strict=True):
+        meta = frame.visible.get(v)
+        if meta is not None and not meta.structural and n > best_n:
+            best, best_n = v, n
+    box_px = (rows.stop - rows.start) * (cols.stop - cols.start)
+    return best if best is not None and best_n >= min_fill * box_px else None
+
+
+# Attribute vocabularies for reading goal descriptions; an instance's own values always count as known.
+_ATTR_WORDS: dict[str, set[str]] = {
+    "color": {
+        "red",
+        "blue",
+        "green",
+        "yellow",
+        "white",
+        "black",
+        "gray",
+        "grey",
+        "brown",
+        "orange",
+        "pink",
+        "purple",
+        "silver",
+        "gold",
+        "beige",
+    },
+    "size": {"small", "medium", "large", "big", "tiny", "huge"},
+    "material": {
+        "wood",
+        "wooden",
+        "metal",
+        "metallic",
+        "plastic",
+        "glass",
+        "ceramic",
+        "fabric",
+        "leather",
+        "paper",
+        "stone",
+        "marble",
+    },
+}
+_ALIASES = {
+    "grey": "gray",
+    "wooden": "wood",
+    "metallic": "metal",
+    "big": "large",
+    "tiny": "small",
+    "huge": "large",
+}
+_REL_RE = re.compile(
+    r"\b(next to|on top of|in front of|on|in|under|near|beside|behind|above|below|inside)\s+"
+    r"(?:the |a |an )?([a-z ]+?)(?=\s+(?:next to|on top of|in front of|on|in|under|near|beside|"
+    r"behind|above|below|inside|and)\b|[,.]|$)"
+)
+_REL_ALIASES = {"next to": "near", "beside": "near", "on top of": "on", "inside": "in", "below": "under"}
+
+
+def _norm(word: str) -> str:
+    w = word.lower().replace(" ", "").replace("_", "")
+    return _ALIASES.get(w, w)
+
+
+@dataclass(frozen=True, slots=True)
+class DescriptionMatch:
+    attributes_ok: bool
+    """Every colour / size / material the description names is the instance's."""
+    relations_ok: bool
+    """Every spatial relation the description names is among the instance's."""
+
+    @property
+    def ok(self) -> bool:
+        return self.attributes_ok and self.relations_ok
+
+
+def match_description(description: str | None, meta: InstanceMeta) -> DescriptionMatch:
+    """Does ``meta`` satisfy the goal description? (Exact when the description is the instance's own.)"""
+    if not description:
+        return DescriptionMatch(True, True)
+    text = description.lower().strip()
+    if meta.description and text == meta.description.lower().strip():
+        return DescriptionMatch(True, True)
+    words = re.findall(r"[a-z]+", text)
+    attrs_ok = True
+    for key, vocab in _ATTR_WORDS.items():
+        own = _norm(meta.attributes.get(key, ""))
+        named = {_norm(w) for w in words if w in vocab or (own and _norm(w) == own)}
+        if named and own not in named:
+            attrs_ok = False
+    own_rels = {(_REL_ALIASES.get(r.lower(), r.lower()), _norm(o)) for r, o in meta.relations}
+    rels_ok = True
+    for rel, obj in _REL_RE.findall(text):
+        key = (_REL_ALIASES.get(rel, rel), _norm(obj))
+        if key[1] and key not in own_rels and (key[0], key[1].rstrip("s")) not in own_rels:
+            rels_ok = False
+    return DescriptionMatch(attrs_ok, rels_ok)

@@ -1,0 +1,323 @@
+"""The sim backends' error rates, measured over many frames, match their configuration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agent.perception import (
+    PROFILES,
+    Detection,
+    Prompts,
+    TargetSpec,
+    VerdictKind,
+    get_initiator,
+    get_validator,
+)
+from agent.perception.sim.analysis import instance_views
+from tests.perception.synth import Obj, at_step, box_of, make_frame
+
+N = 1500
+MUG = TargetSpec("Mug")
+
+
+def _rate(events: list[bool]) -> float:
+    return float(np.mean(events))
+
+
+def _tol(p: float, n: int = N) -> float:
+    """Four binomial standard errors (plus a floor): a correct model fails this about once in 15 000 runs."""
+    return 4.0 * math.sqrt(max(p * (1 - p), 1e-4) / n) + 0.005
+
+
+def _target_hits(init, frame, prompts, iid: int, n: int = N) -> list[bool]:
+    out = []
+    for k in range(n):
+        dets = init.detect(at_step(frame, k), prompts)
+        out.append(
+            any(
+                d.kind == "target" and d.mask is not None and d.mask[frame.instance_ids == iid].all()
+                for d in dets
+            )
+        )
+    return out
+
+
+@pytest.mark.parametrize(
+    "obj",
+    [
+        Obj(1, "Mug", (60, 100), (40, 100), depth_m=1.2),  # large, near: recall_max
+        Obj(1, "Mug", (60, 80), (40, 60), depth_m=1.2),  # 400 px = area50: half of recall_max
+        Obj(1, "Mug", (60, 75), (40, 52), depth_m=1.2),  # small
+        Obj(1, "Mug", (60, 100), (40, 100), depth_m=6.0),  # far
+    ],
+    ids=["large", "area50", "small", "far"],
+)
+def test_recall_matches_configured_area_and_distance_model(obj: Obj) -> None:
+    init = get_initiator("sim", seed=7)
+    frame = make_frame([obj])
+    view = instance_views(frame)[1]
+    expected = init.propose_probability(view, "Mug", "target", MUG)
+    measured = _rate(_target_hits(init, frame, Prompts(MUG), 1))
+    assert abs(measured - expected) < _tol(expected)
+    if obj.rows == (60, 80):
+        assert expected == pytest.approx(0.9 / 2, abs=1e-6)
+
+
+def test_recall_falls_with_occlusion() -> None:
+    init = get_initiator("sim", seed=1)
+    mug = Obj(1, "Mug", (50, 90), (40, 100), depth_m=2.0)
+    box = Obj(2, "Box", (50, 90), (40, 75), depth_m=1.0)  # hides the left 35 of its 60 columns
+    frame = make_frame([mug, box])
+    view = instance_views(frame)[1]
+    # its visible outline is 40x25 px (126 px); the 40 px of its left edge border the nearer box
+    assert view.occlusion == pytest.approx(40 / 126, abs=1e-6)
+    expected = init.propose_probability(view, "Mug", "target", MUG)
+    clear = init.propose_probability(instance_views(make_frame([mug]))[1], "Mug", "target", MUG)
+    assert expected < 0.8 * clear
+    assert abs(_rate(_target_hits(init, frame, Prompts(MUG), 1)) - expected) < _tol(expected)
+
+
+def test_lookalike_is_proposed_as_target_at_configured_rate() -> None:
+    init = get_initiator("sim", seed=2)
+    frame = make_frame([Obj(5, "Cup", (60, 100), (40, 100))])
+    expected = init.visibility(instance_views(frame)[5]) * 0.3
+    assert 0.2 < expected < 0.27
+    assert abs(_rate(_target_hits(init, frame, Prompts(MUG), 5)) - expected) < _tol(expected)
+    # Bowl is a look-alike too; a Sofa is not confused with a Mug at all
+    sofa = make_frame([Obj(6, "Sofa", (60, 100), (40, 100))])
+    assert not any(_target_hits(init, sofa, Prompts(MUG), 6, n=300))
+
+
+def test_attribute_and_relation_distractors_fool_the_initiator() -> None:
+    init = get_initiator("sim", seed=3)
+    goal = TargetSpec("Mug", "small red mug on the desk")
+    blue = Obj(
+        1,
+        "Mug",
+        (60, 100),
+        (40, 100),
+        attributes={"color": "blue", "size": "small"},
+        relations=[("on", "Desk")],
+    )
+    shelf = Obj(
+        1,
+        "Mug",
+        (60, 100),
+        (40, 100),
+        attributes={"color": "red", "size": "small"},
+        relations=[("on", "Shelf")],
+    )
+    vis = init.visibility(instance_views(make_frame([blue]))[1])
+    assert abs(_rate(_target_hits(init, make_frame([blue]), Prompts(goal), 1)) - vis * 0.85) < _tol(
+        vis * 0.85
+    )
+    assert abs(_rate(_target_hits(init, make_frame([shelf]), Prompts(goal), 1)) - vis * 0.95) < _tol(
+        vis * 0.95
+    )
+
+
+def test_hallucination_rate_on_background() -> None:
+    init = get_initiator("sim", seed=4)
+    frame = make_frame([Obj(2, "Sofa", (60, 110), (10, 150))])
+    n = 4000
+    halluc = [any(d.kind == "target" for d in init.detect(at_step(frame, k), Prompts(MUG))) for k in range(n)]
+    assert abs(_rate(halluc) - 0.03) < _tol(0.03, n)
+    # hallucinated boxes carry no mask and never cover a real target
+    with_mug = make_frame([Obj(1, "Mug", (60, 70), (0, 10))])
+    for k in range(300):
+        for d in init.detect(at_step(with_mug, k), Prompts(MUG)):
+            if d.mask is None:
+                x0, y0, x1, y1 = (int(v) for v in d.box_xyxy)
+                assert not (with_mug.instance_ids[y0:y1, x0:x1] == 1).any()
+
+
+def test_rooms_are_misread_in_featureless_views() -> None:
+    init = get_initiator("sim", seed=5)
+    rooms = ["Kitchen", "Bedroom", "Bathroom", "LivingRoom"]
+    bare = make_frame([], room="Kitchen")
+    busy = make_frame(
+        [Obj(10 + i, "Chair", (62, 76), (4 + 25 * i, 22 + 25 * i)) for i in range(6)], room="Kitchen"
+    )
+
+    def right_rate(frame) -> float:
+        hits = []
+        for k in range(N):
+            labels = [
+                d.label for d in init.detect(at_step(frame, k), Prompts(MUG, rooms=rooms)) if d.kind == "room"
+            ]
+            hits.append(labels == ["Kitchen"])
+        return _rate(hits)
+
+    assert abs(right_rate(bare) - 0.35) < _tol(0.35)
+    busy_expected = init.room_accuracy(6)
+    assert busy_expected == pytest.approx(0.35 + 0.5 * (1 - math.exp(-3)), abs=1e-9)
+    assert abs(right_rate(busy) - busy_expected) < _tol(busy_expected)
+
+
+def test_scores_are_calibrated_so_a_higher_threshold_is_more_precise() -> None:
+    init = get_initiator("sim", seed=6)
+    frame = make_frame([Obj(1, "Mug", (60, 100), (10, 60)), Obj(2, "Cup", (60, 100), (90, 140))])
+    kept: dict[float, list[bool]] = {0.35: [], 0.7: []}
+    for k in range(N):
+        for thr, acc in kept.items():
+            for d in init.detect(at_step(frame, k), Prompts(MUG, threshold=thr)):
+                if d.kind == "target" and d.mask is not None:
+                    acc.append(bool(d.mask[frame.instance_ids == 1].all()))
+    precision = {t: _rate(v) for t, v in kept.items()}
+    assert precision[0.7] > precision[0.35] + 0.05
+    assert len(kept[0.7]) < len(kept[0.35])
+
+
+def _agree_rate(val, frame, goal, box, n: int = N) -> float:
+    det = Detection(1, goal.category, 0.9, box, "target")
+    return _rate([val.review(at_step(frame, k), goal, [det]).kind is VerdictKind.AGREE for k in range(n)])
+
+
+def test_validator_rates_match_configuration_and_prefer_close_large_crops() -> None:
+    val = get_validator("sim", seed=8)
+    near = Obj(1, "Mug", (40, 100), (40, 110), depth_m=1.0)
+    far = Obj(1, "Mug", (60, 70), (40, 50), depth_m=6.0)
+    tpr_near = _agree_rate(val, make_frame([near]), MUG, box_of(near))
+    tpr_far = _agree_rate(val, make_frame([far]), MUG, box_of(far))
+    fv = instance_views(make_frame([far]))[1]
+    rel_far = val.reliability(fv.area_px, fv.distance_m)
+    assert abs(tpr_near - 0.95) < _tol(0.95) + 0.01
+    assert abs(tpr_far - (0.7 + 0.25 * rel_far)) < _tol(0.75)
+    cup = Obj(1, "Cup", (40, 100), (40, 110), depth_m=1.0)
+    assert abs(_agree_rate(val, make_frame([cup]), MUG, box_of(cup)) - 0.05) < _tol(0.05) + 0.01
+    background = (5.0, 5.0, 40.0, 40.0)
+    assert abs(_agree_rate(val, make_frame([]), MUG, background) - 0.03) < _tol(0.03)
+
+
+def test_validator_is_good_at_colour_weaker_at_relations() -> None:
+    val = get_validator("sim", seed=9)
+    goal = TargetSpec("Mug", "red mug on the desk")
+    blue = Obj(1, "Mug", (40, 100), (40, 110), attributes={"color": "blue"}, relations=[("on", "Desk")])
+    shelf = Obj(1, "Mug", (40, 100), (40, 110), attributes={"color": "red"}, relations=[("on", "Shelf")])
+    right = Obj(1, "Mug", (40, 100), (40, 110), attributes={"color": "red"}, relations=[("on", "Desk")])
+    fpr_colour = _agree_rate(val, make_frame([blue]), goal, box_of(blue))
+    fpr_relation = _agree_rate(val, make_frame([shelf]), goal, box_of(shelf))
+    assert abs(fpr_colour - 0.1) < _tol(0.1)
+    assert abs(fpr_relation - 0.45) < _tol(0.45)
+    assert _agree_rate(val, make_frame([right]), goal, box_of(right)) > 0.9
+
+
+def test_validator_errors_are_independent_of_the_initiators_given_the_instance() -> None:
+    init, val = get_initiator("sim", seed=10), get_validator("sim", seed=10)
+    obj = Obj(1, "Mug", (60, 80), (40, 60), depth_m=4.0)  # both models are unsure here
+    frame = make_frame([obj])
+    det = Detection(1, "Mug", 0.9, box_of(obj), "target")
+    a, b = [], []
+    for k in range(3000):
+        f = at_step(frame, k)
+        a.append(any(d.kind == "target" for d in init.detect(f, Prompts(MUG))))
+        b.append(val.review(f, MUG, [det]).kind is VerdictKind.AGREE)
+    a_arr, b_arr = np.array(a, float), np.array(b, float)
+    assert 0.1 < a_arr.mean() < 0.9 and 0.1 < b_arr.mean() < 0.99
+    assert abs(np.corrcoef(a_arr, b_arr)[0, 1]) < 0.07
+
+
+def test_frame_level_review_reports_missed_targets() -> None:
+    val = get_validator("sim", seed=11)
+    mug = Obj(1, "Mug", (40, 100), (40, 110), depth_m=1.0)
+    with_mug = make_frame([mug])
+    kinds = [val.review(at_step(with_mug, k), MUG, []).kind for k in range(N)]
+    assert set(kinds) <= {VerdictKind.MISSED, VerdictKind.NONE}
+    assert abs(_rate([k is VerdictKind.MISSED for k in kinds]) - 0.6) < _tol(0.6)
+    empty = make_frame([])
+    missed = [val.review(at_step(empty, k), MUG, []).kind is VerdictKind.MISSED for k in range(N)]
+    assert abs(_rate(missed) - 0.03) < _tol(0.03)
+
+
+def test_backends_are_deterministic_per_seed_and_step() -> None:
+    frame = make_frame([Obj(1, "Mug", (60, 80), (40, 60)), Obj(2, "Cup", (60, 90), (90, 130))])
+    prompts = Prompts(MUG, rooms=["Kitchen", "Bedroom"], objects=["Cup"])
+
+    def run(seed: int) -> list:
+        init, val = get_initiator("sim", seed=seed), get_validator("sim", seed=seed)
+        out = []
+        for k in range(40):
+            f = at_step(frame, k)
+            dets = init.detect(f, prompts)
+            v = val.review(f, MUG, dets)
+            out.append(([(d.label, d.score, d.box_xyxy, d.kind) for d in dets], v.kind, v.p_yes))
+        return out
+
+    assert run(1) == run(1)
+    assert run(1) != run(2)
+    steps = run(1)
+    assert len({str(s[0]) for s in steps}) > 3  # draws change from step to step
+
+
+@pytest.mark.parametrize("bad", [np.zeros((120, 160, 3), np.uint8), {"rgb": None}, None])
+def test_sim_backends_refuse_anything_but_a_frame(bad) -> None:
+    with pytest.raises(TypeError, match="agent.sim.Frame"):
+        get_initiator("sim").detect(bad, Prompts(MUG))
+    with pytest.raises(TypeError, match="agent.sim.Frame"):
+        get_initiator("oracle").detect(bad, Prompts(MUG))
+    with pytest.raises(TypeError, match="agent.sim.Frame"):
+        get_validator("sim").review(bad, MUG, [])
+
+
+def test_oracle_reports_exactly_the_matching_visible_instances() -> None:
+    goal = TargetSpec("Mug", "red mug")
+    frame = make_frame(
+        [
+            Obj(1, "Mug", (60, 64), (10, 13), attributes={"color": "red"}),  # 12 px: still reported
+            Obj(2, "Mug", (60, 90), (40, 70), attributes={"color": "blue"}),  # distractor: not the target
+            Obj(3, "Cup", (60, 90), (90, 120)),
+        ],
+        room="Bedroom",
+    )
+    init = get_initiator("oracle")
+    dets = init.detect(frame, Prompts(goal, rooms=["Kitchen", "Bedroom"], objects=["Cup"]))
+    summary = sorted((d.kind, d.label, d.box_xyxy) for d in dets)
+    assert summary == [
+        ("object", "Cup", (90.0, 60.0, 120.0, 90.0)),
+        ("room", "Bedroom", (0.0, 0.0, 160.0, 120.0)),
+        ("target", "Mug", (10.0, 60.0, 13.0, 64.0)),
+    ]
+
+
+def test_none_validator_agrees_with_every_proposal() -> None:
+    val = get_validator("none")
+    frame = make_frame([])
+    det = Detection(1, "Mug", 0.4, (1.0, 1.0, 20.0, 20.0), "target")
+    assert val.review(frame, MUG, [det]).kind is VerdictKind.AGREE
+    assert val.review(frame.rgb, MUG, [det]).kind is VerdictKind.AGREE
+    assert val.review(frame, MUG, []).kind is VerdictKind.NONE
+    with pytest.raises(TypeError):
+        val.review("not an image", MUG, [det])
+
+
+def test_profiles_change_the_error_model() -> None:
+    assert {"glip-like", "strong-validator", "weak-validator", "perfect", "noisy-initiator"} <= set(PROFILES)
+    cup = Obj(1, "Cup", (40, 100), (40, 110), depth_m=3.0)
+    frame = make_frame([cup])
+    rates = {
+        name: _agree_rate(
+            get_validator("sim", seed=1, **PROFILES[name].validator), frame, MUG, box_of(cup), 600
+        )
+        for name in ("strong-validator", "glip-like", "weak-validator", "perfect")
+    }
+    assert rates["perfect"] == 0.0
+    assert rates["strong-validator"] < rates["glip-like"] < rates["weak-validator"]
+    perfect = get_initiator("sim", seed=1, **PROFILES["perfect"].initiator)
+    mug_frame = make_frame([Obj(2, "Mug", (60, 63), (130, 133), depth_m=8.0), cup])
+    for k in range(200):
+        dets = [d for d in perfect.detect(at_step(mug_frame, k), Prompts(MUG)) if d.kind == "target"]
+        assert len(dets) == 1 and dets[0].mask is not None and dets[0].mask[mug_frame.instance_ids == 2].all()
+
+
+def test_bad_options_are_rejected_clearly() -> None:
+    with pytest.raises(ValueError, match="unknown option.*recal_max"):
+        get_initiator("sim", recal_max=0.5)
+    with pytest.raises(ValueError, match="unknown initiator 'glip'"):
+        get_initiator("glip")
+    init = get_initiator("sim", recall_max="0.5", emit_masks="false")  # strings from --method-opt
+    assert init.config.recall_max == 0.5 and init.config.emit_masks is False
+    with pytest.raises(ValueError, match="visual_prompt"):
+        get_validator("sim", visual_prompt="circle")
