@@ -49,7 +49,7 @@ class View:
         if det.mask is not None:
             h = round(det.mask.shape[0] / self.scale_y)
             w = round(det.mask.shape[1] / self.scale_x)
-            small = cv2.resize(det.mask.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST) > 0
+            small = cv2.resize(det.mask.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST_EXACT) > 0
             mask = np.zeros((self.full_height, self.full_width), dtype=bool)
             mask[self.row0 : self.row0 + h, self.col0 : self.col0 + w] = small[
                 : self.full_height - self.row0, : self.full_width - self.col0
@@ -60,8 +60,8 @@ class View:
 def _zoom_frame(frame: Any, rows: slice, cols: slice, width: int, height: int) -> Any:
     size = (width, height)
     rgb = cv2.resize(frame.rgb[rows, cols], size, interpolation=cv2.INTER_LINEAR)
-    depth = cv2.resize(frame.depth_m[rows, cols], size, interpolation=cv2.INTER_NEAREST)
-    ids = cv2.resize(frame.instance_ids[rows, cols], size, interpolation=cv2.INTER_NEAREST)
+    depth = cv2.resize(frame.depth_m[rows, cols], size, interpolation=cv2.INTER_NEAREST_EXACT)
+    ids = cv2.resize(frame.instance_ids[rows, cols], size, interpolation=cv2.INTER_NEAREST_EXACT)
     sx = width / (cols.stop - cols.start)
     sy = height / (rows.stop - rows.start)
     k = frame.intrinsics
