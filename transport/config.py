@@ -10,6 +10,7 @@ applied on top of it (``listen``/``connect`` only when non-empty).
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -62,7 +63,12 @@ class BusConfig:
 
     @classmethod
     def agent(cls, port: int = DEFAULT_PORT, host: str = "127.0.0.1", **kw: Any) -> BusConfig:
-        """An agent's config: connect to the server at ``tcp/<host>:<port>``."""
+        """An agent's config: connect to the server at ``tcp/<host>:<port>``, listen on a free loopback port.
+
+        The listener matters: a Zenoh peer does not relay between two other peers, so another peer (a
+        second server, ``drnav bus-echo``) learns the agent's address by gossip and connects to it directly.
+        """
+        kw.setdefault("listen", [_endpoint(0)])
         return cls(connect=[_endpoint(port, host)], **kw)
 
     def to_zenoh(self) -> zenoh.Config:
@@ -74,7 +80,7 @@ class BusConfig:
             try:
                 conf = zenoh.Config.from_file(str(path))
             except Exception as e:  # zenoh raises its own ZError for parse errors
-                raise ValueError(f"zenoh config file {self.config_file!r} is invalid: {e}") from None
+                raise ValueError(f"zenoh config file {self.config_file!r} is invalid: {_short(e)}") from None
         else:
             conf = zenoh.Config()
         settings: dict[str, Any] = {
@@ -92,5 +98,14 @@ class BusConfig:
             try:
                 conf.insert_json5(key, json.dumps(value))
             except Exception as e:
-                raise ValueError(f"bad zenoh config entry {key}={value!r}: {e}") from None
+                raise ValueError(f"bad zenoh config entry {key}={value!r}: {_short(e)}") from None
         return conf
+
+
+def _short(err: Exception) -> str:
+    """Zenoh's config errors embed Rust debug output and source paths; keep the message."""
+    text = str(err)
+    m = re.search(r'msg: "(.*?)(?: at /[^"]*)?"', text)
+    if m:
+        text = m.group(1)
+    return re.sub(r" at /\S+", "", text).splitlines()[0][:300] if text else type(err).__name__

@@ -1,0 +1,152 @@
+"""Wire messages and framing: every message round-trips exactly; bad frames fail with a reason."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from pydantic import ValidationError
+
+import transport
+from tests.transport._helpers import sample_messages
+from transport import codec, messages
+
+
+def test_every_message_type_is_registered_once_with_a_versioned_schema() -> None:
+    schemas = [cls.SCHEMA for cls in messages.ALL_MESSAGES]
+    assert len(schemas) == len(set(schemas)) == 16
+    for cls in messages.ALL_MESSAGES:
+        assert cls.SCHEMA == f"drnav.{cls.__name__}/1"
+        assert messages.message_class(cls.SCHEMA) is cls
+    assert set(messages.TOPICS) == {
+        "state",
+        "map",
+        "frontiers",
+        "detections",
+        "verdicts",
+        "path",
+        "camera",
+        "events",
+    }
+    assert messages.topic_of(messages.RobotState) == "state"
+    with pytest.raises(ValueError, match="queryable 'goal'"):
+        messages.topic_of(messages.MissionRequest)
+    with pytest.raises(ValueError, match="unknown message schema 'drnav.RobotState/2'"):
+        messages.message_class("drnav.RobotState/2")
+
+
+def test_every_field_is_documented() -> None:
+    for schema in messages.json_schemas().values():
+        for name, prop in schema["properties"].items():
+            assert prop.get("description"), f"{schema['title']}.{name} has no description"
+        assert schema["additionalProperties"] is False
+
+
+@pytest.mark.parametrize("msg", sample_messages(), ids=lambda m: type(m).__name__)
+def test_frame_round_trip_is_exact_and_binary_is_not_base64(msg: messages.WireMessage) -> None:
+    data = codec.encode(msg)
+    back = codec.decode(data)
+    assert back == msg
+    header, offset = codec.split_frame(data)
+    assert header["schema"] == msg.SCHEMA
+    # Binary fields are null in the JSON header and follow it raw.
+    blob_total = sum(size for _, size in header.get("$blobs", []))
+    assert len(data) - offset == blob_total
+    text = data[:offset].decode("utf-8", "replace")
+    if isinstance(msg, messages.CameraFrame):
+        assert blob_total == len(msg.jpeg) and msg.jpeg in data[offset:]
+        assert header["jpeg"] is None and "base64" not in text
+
+
+def test_header_is_readable_json_with_the_wire_field_names() -> None:
+    data = codec.encode(messages.RobotState(x_m=1.0, y_m=2.0, yaw_rad=0.5, robot_id="sim-0", seq=3))
+    header, _ = codec.split_frame(data)
+    assert header["schema"] == "drnav.RobotState/1" and header["seq"] == 3 and header["robot_id"] == "sim-0"
+    assert "schema_" not in header
+
+
+def test_models_are_strict_and_bounded() -> None:
+    with pytest.raises(ValidationError, match="Extra inputs"):
+        messages.RobotState(x_m=0, y_m=0, yaw_rad=0, speed=1)  # type: ignore[call-arg]
+    with pytest.raises(ValidationError):
+        messages.MissionRequest(mission_id="m", target="")
+    with pytest.raises(ValidationError):
+        messages.MissionRequest(mission_id="m", target="x" * 101)
+    with pytest.raises(ValidationError):
+        messages.MissionRequest(mission_id="m", target="mug", description="d" * 301)
+    with pytest.raises(ValidationError):
+        messages.RobotState(x_m=0, y_m=0, yaw_rad=0, mode="flying")  # type: ignore[arg-type]
+    with pytest.raises(ValidationError):
+        messages.RobotState(x_m=0, y_m=0, yaw_rad=0, robot_id="Bad Id")
+    with pytest.raises(ValidationError):
+        messages.DetectionItem(det_id=0, label="a", score=1.5, box_xyxy_px=[0, 0, 1, 1], kind="target")
+    with pytest.raises(ValidationError):
+        messages.Path(points_xy_m=[[0.0, 1.0, 2.0]])
+
+
+def _frame(header: dict, blobs: bytes = b"") -> bytes:
+    head = json.dumps(header).encode()
+    return codec.MAGIC + len(head).to_bytes(4, "big") + head + blobs
+
+
+@pytest.mark.parametrize(
+    ("payload", "reason"),
+    [
+        (b"", "not_frame"),
+        (b'{"schema": "drnav.RobotState/1"}', "not_frame"),
+        (codec.MAGIC + b"\x00\x00\x00\x05{bad}", "bad_json"),
+        (codec.MAGIC + b"\xff\xff\xff\xff", "not_frame"),
+        (_frame([1, 2]), "bad_json"),  # type: ignore[arg-type]
+        (_frame({"schema": "drnav.RobotState/2", "x_m": 0, "y_m": 0, "yaw_rad": 0}), "unknown_schema"),
+        (_frame({"schema": "drnav.Nope/1"}), "unknown_schema"),
+        (_frame({"x_m": 0}), "unknown_schema"),
+        (_frame({"schema": "drnav.RobotState/1", "x_m": 0}), "invalid"),
+        (_frame({"schema": "drnav.RobotState/1", "x_m": "1", "y_m": 0, "yaw_rad": 0}), "invalid"),
+        (_frame({"schema": "drnav.RobotState/1", "x_m": 0, "y_m": 0, "yaw_rad": 0, "extra": 1}), "invalid"),
+        (_frame({"schema": "drnav.RobotState/1", "x_m": 0, "y_m": 0, "yaw_rad": 0}, b"junk"), "invalid"),
+        (
+            _frame({"schema": "drnav.EStopReply/1", "estop": True, "$blobs": [[["estop"], 1]]}, b"x"),
+            "invalid",
+        ),
+        (_frame({"schema": "drnav.EStopReply/1", "estop": True, "$blobs": [[["nope"], 1]]}, b"x"), "invalid"),
+    ],
+)
+def test_bad_frames_fail_with_a_reason(payload: bytes, reason: str) -> None:
+    with pytest.raises(codec.DecodeError) as info:
+        codec.decode(payload)
+    assert info.value.reason == reason
+
+
+def test_truncated_frames_never_decode() -> None:
+    for msg in sample_messages():
+        data = codec.encode(msg)
+        for cut in sorted({1, 4, 8, len(data) // 2, len(data) - 1}):
+            with pytest.raises(codec.DecodeError):
+                codec.decode(data[:cut])
+
+
+def test_oversized_payload_is_refused_before_parsing() -> None:
+    data = codec.encode(sample_messages()[6])
+    with pytest.raises(codec.DecodeError) as info:
+        codec.decode(data, max_bytes=len(data) - 1)
+    assert info.value.reason == "oversized"
+
+
+def test_jpeg_helpers_round_trip_and_reject_bad_input() -> None:
+    import numpy as np
+
+    img = np.full((16, 24, 3), (200, 30, 10), np.uint8)
+    back = codec.decode_jpeg(codec.encode_jpeg(img, quality=95))
+    assert back.shape == img.shape and np.abs(back.astype(int) - img).max() < 12  # red stays red (RGB order)
+    with pytest.raises(ValueError, match=r"\(H, W, 3\)"):
+        codec.encode_jpeg(np.zeros((4, 4), np.uint8))
+    with pytest.raises(ValueError, match="not a decodable JPEG"):
+        codec.decode_jpeg(b"not a jpeg")
+
+
+def test_package_exports_what_all_claims() -> None:
+    for name in transport.__all__:
+        assert hasattr(transport, name), name
+    public = {n for n in vars(transport) if not n.startswith("_") and n != "annotations"}
+    modules = {"bus", "codec", "config", "errors", "follow", "keys", "mapstream", "messages", "stats"}
+    assert public - modules == set(transport.__all__) - {"codec", "keys", "messages"}
