@@ -1,0 +1,21 @@
+"""One router per resource."""
+
+from fastapi import APIRouter
+
+from . import estop, events, health, missions, robots, viser, web
+
+
+def all_routers() -> list[APIRouter]:
+    """Every router, in mounting order (the dashboard's catch-all last)."""
+    return [
+        health.router,
+        robots.router,
+        missions.router,
+        estop.router,
+        events.router,
+        viser.router,
+        web.router,
+    ]
+
+
+__all__ = ["all_routers"]

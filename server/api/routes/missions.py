@@ -1,0 +1,87 @@
+"""Missions: start one on a robot, list and inspect them, cancel one, fetch a verdict's crop."""
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi import Path as PathParam
+
+from transport.messages import ROBOT_ID_PATTERN
+
+from ...deps import ContextDep, CurrentUser, Operator
+from ...models import MissionCreate, MissionDetail, MissionPublic, MissionStatus
+from ._errors import raise_for
+from .robots import RobotId
+
+router = APIRouter(prefix="/api/v1", tags=["missions"])
+
+MissionId = Annotated[str, PathParam(min_length=1, max_length=64, description="Mission id.")]
+
+
+@router.post(
+    "/robots/{robot_id}/missions",
+    status_code=201,
+    response_model=MissionPublic,
+    responses={
+        403: {"description": "Viewer token"},
+        404: {"description": "Unknown robot"},
+        409: {"description": "Robot busy or e-stopped"},
+        503: {"description": "Robot offline"},
+        504: {"description": "Robot did not answer"},
+    },
+)
+async def create_mission(
+    robot_id: RobotId, body: MissionCreate, ctx: ContextDep, _op: Operator
+) -> dict[str, Any]:
+    res = await ctx.run_blocking(ctx.control.start_mission, robot_id, body.target, body.description or None)
+    raise_for(res)
+    assert res.mission is not None
+    return res.mission
+
+
+@router.get("/missions", response_model=list[MissionPublic])
+def list_missions(
+    ctx: ContextDep,
+    _user: CurrentUser,
+    robot_id: Annotated[str | None, Query(pattern=ROBOT_ID_PATTERN)] = None,
+    status: Annotated[MissionStatus | None, Query()] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+) -> list[dict[str, Any]]:
+    return ctx.store.list_missions(robot_id=robot_id, status=status, limit=limit)
+
+
+@router.get(
+    "/missions/{mission_id}", response_model=MissionDetail, responses={404: {"description": "Unknown"}}
+)
+def get_mission(mission_id: MissionId, ctx: ContextDep, _user: CurrentUser) -> dict[str, Any]:
+    m = ctx.store.mission_detail(mission_id)
+    if m is None:
+        raise HTTPException(404, f"unknown mission {mission_id!r}")
+    return m
+
+
+@router.post(
+    "/missions/{mission_id}/cancel",
+    response_model=MissionPublic,
+    responses={
+        403: {"description": "Viewer"},
+        404: {"description": "Unknown"},
+        409: {"description": "Finished"},
+    },
+)
+async def cancel_mission(mission_id: MissionId, ctx: ContextDep, _op: Operator) -> dict[str, Any]:
+    res = await ctx.run_blocking(ctx.control.cancel_mission, mission_id)
+    raise_for(res)
+    assert res.mission is not None
+    return res.mission
+
+
+@router.get(
+    "/verdicts/{verdict_id}/crop.jpg",
+    response_class=Response,
+    responses={200: {"content": {"image/jpeg": {}}}, 404: {"description": "No such crop"}},
+)
+def verdict_crop(verdict_id: int, ctx: ContextDep, _user: CurrentUser) -> Response:
+    data = ctx.store.verdict_crop(verdict_id)
+    if data is None:
+        raise HTTPException(404, f"verdict {verdict_id} has no crop")
+    return Response(data, media_type="image/jpeg", headers={"Cache-Control": "private, max-age=86400"})

@@ -1,0 +1,38 @@
+"""The FastAPI app: factory and lifespan only (assembly; the parts live in their own modules)."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from .api import all_routers
+from .api.middleware import TokenExchangeMiddleware
+from .auth import TokenBook
+from .context import open_context
+from .settings import Settings
+
+
+def create_app(settings: Settings, tokens: TokenBook) -> FastAPI:
+    """An app that, while running, owns one bus session, one viser server and one store."""
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        ctx = await open_context(settings, tokens)
+        app.state.ctx = ctx
+        try:
+            yield
+        finally:
+            await ctx.close()
+
+    app = FastAPI(
+        title="drnav mission control",
+        version="1",
+        summary="Object-goal navigation missions: robots, missions, e-stop, live events.",
+        lifespan=lifespan,
+    )
+    app.add_middleware(TokenExchangeMiddleware)
+    for router in all_routers():
+        app.include_router(router)
+    return app

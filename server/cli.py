@@ -1,0 +1,119 @@
+"""``drnav server``: run mission control (FastAPI on uvicorn, the viser view, the SQLite store)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from .auth import Role, TokenBook, TokenError, generate_token, parse_tokens_file, parse_tokens_string
+from .settings import Settings
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--host", default="127.0.0.1", help="HTTP bind address (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
+    parser.add_argument(
+        "--db", type=Path, default=Path("drnav.db"), help="SQLite store path (default drnav.db)"
+    )
+    parser.add_argument(
+        "--tokens",
+        type=Path,
+        default=None,
+        help="tokens file: 'role token [name]' per line (also $DRNAV_TOKENS)",
+    )
+    parser.add_argument(
+        "--zenoh-listen",
+        action="append",
+        default=None,
+        help="Zenoh listen endpoint (default tcp/127.0.0.1:7447)",
+    )
+    parser.add_argument("--zenoh-connect", action="append", default=[], help="Zenoh endpoint to connect to")
+    parser.add_argument("--zenoh-config", type=Path, default=None, help="Zenoh JSON5 config file")
+    parser.add_argument("--no-viser", action="store_true", help="do not run the 3D view")
+    parser.add_argument("--request-timeout-s", type=float, default=2.0, help="robot answer timeout, seconds")
+    parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
+
+
+def build(args: argparse.Namespace) -> tuple[Settings, TokenBook, str | None]:
+    """Settings and tokens from the arguments; a generated operator token when none is configured."""
+    env_tokens = os.environ.get("DRNAV_TOKENS", "")
+    kw: dict[str, Any] = {
+        "host": args.host,
+        "port": args.port,
+        "db": args.db,
+        "tokens_file": args.tokens,
+        "tokens": env_tokens,
+        "zenoh_connect": args.zenoh_connect,
+        "zenoh_config": args.zenoh_config,
+        "viser": not args.no_viser,
+        "request_timeout_s": args.request_timeout_s,
+    }
+    if args.zenoh_listen is not None:
+        kw["zenoh_listen"] = args.zenoh_listen
+    settings = Settings(**kw)
+    entries = parse_tokens_file(settings.tokens_file) if settings.tokens_file else []
+    entries += parse_tokens_string(settings.tokens)
+    generated = None
+    if not entries:
+        # Loopback only (Settings refuses anything else without tokens): a fresh operator token for this run.
+        generated = generate_token()
+        entries = [(Role.OPERATOR, generated, "generated")]
+    return settings, TokenBook(entries), generated
+
+
+def serve(settings: Settings, tokens: TokenBook) -> None:
+    """Run uvicorn until SIGINT/SIGTERM; open event streams are closed at once on the signal."""
+    import uvicorn
+
+    from .app import create_app
+
+    app = create_app(settings, tokens)
+
+    class _Server(uvicorn.Server):
+        def handle_exit(self, sig: int, frame: Any) -> None:
+            ctx = getattr(app.state, "ctx", None)
+            if ctx is not None:
+                # SSE streams would otherwise hold shutdown for timeout_graceful_shutdown.
+                ctx.hub.loop.call_soon_threadsafe(ctx.hub.close)
+            super().handle_exit(sig, frame)
+
+    config = uvicorn.Config(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level=logging.getLevelName(logging.getLogger().level).lower(),
+        timeout_graceful_shutdown=int(max(1, round(settings.graceful_shutdown_s))),
+        ws="websockets-sansio",
+        lifespan="on",
+    )
+    _Server(config).run()
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
+    try:
+        settings, tokens, generated = build(args)
+    except ValidationError as e:
+        first = e.errors()[0]
+        msg = first.get("msg", str(e)).removeprefix("Value error, ")
+        loc = ".".join(str(p) for p in first.get("loc", ()))
+        sys.stderr.write(f"drnav server: error: {loc + ': ' if loc else ''}{msg}\n")
+        return 2
+    except TokenError as e:
+        sys.stderr.write(f"drnav server: error: {e}\n")
+        return 2
+    host = settings.host if ":" not in settings.host else f"[{settings.host}]"
+    if generated:
+        print(f"Dashboard: http://{host}:{settings.port}/?token={generated}", flush=True)
+    else:
+        print(f"Dashboard: http://{host}:{settings.port}/ (open it with ?token=<your token>)", flush=True)
+    serve(settings, tokens)
+    return 0

@@ -1,0 +1,170 @@
+"""Everything one running server holds, opened and closed in order: the store, the bus session, the viser
+server and the glue between them. ``app.py``'s lifespan calls ``open_context`` and ``ServerContext.close``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import httpx
+
+from transport import Bus, BusConfig, BusTimeoutError, NoResponderError
+from transport.messages import TERMINAL_STATUSES, SnapshotReply, SnapshotRequest
+
+from .auth import TokenBook
+from .bridge import Bridge
+from .fleet import Fleet
+from .hub import EventHub
+from .missions import MissionControl
+from .relay import ViserRoles
+from .settings import Settings
+from .store import Store
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class ServerContext:
+    settings: Settings
+    tokens: TokenBook
+    store: Store
+    fleet: Fleet
+    hub: EventHub
+    bus: Any
+    control: MissionControl
+    bridge: Bridge
+    executor: ThreadPoolExecutor
+    roles: ViserRoles = field(default_factory=ViserRoles)
+    viser: Any = None
+    scene: Any = None
+    gui: Any = None
+    viser_http: httpx.AsyncClient | None = None
+    tasks: list[asyncio.Task[None]] = field(default_factory=list)
+
+    @property
+    def viser_port(self) -> int | None:
+        return int(self.viser.get_port()) if self.viser is not None else None
+
+    async def run_blocking(self, fn: Any, *args: Any) -> Any:
+        """Run a blocking call (bus request) on the command pool, keeping the event loop free."""
+        return await asyncio.get_running_loop().run_in_executor(self.executor, fn, *args)
+
+    def request_snapshot(self, robot_id: str) -> None:
+        """Ask a robot for its latest state and a map keyframe (late join, or after a gap in the map stream)."""
+        self.executor.submit(self._snapshot, robot_id)
+
+    def _snapshot(self, robot_id: str) -> SnapshotReply | None:
+        try:
+            reply = self.bus.request(
+                robot_id, "snapshot", SnapshotRequest(), timeout_s=self.settings.request_timeout_s
+            )
+        except (NoResponderError, BusTimeoutError) as e:
+            log.info("snapshot from %s failed: %s", robot_id, e)
+            return None
+        except Exception:  # noqa: BLE001 - the bus may be closing
+            log.exception("snapshot from %s failed", robot_id)
+            return None
+        if not isinstance(reply, SnapshotReply):
+            return None
+        for part in (reply.state, reply.map, reply.frontiers, reply.path):
+            if part is not None:
+                self.bridge._on_message(robot_id, part)
+        return reply
+
+    async def _watch_stale(self) -> None:
+        while True:
+            await asyncio.sleep(0.5)
+            for view in self.fleet.check_stale():
+                self.hub.publish("robot", view)
+                if self.gui is not None:
+                    self.gui.on_robot(view)
+
+    async def _reconcile_after_restart(self) -> None:
+        """Missions left running by a previous server: keep tracking them if their robot still runs them."""
+        await asyncio.sleep(self.settings.lost_grace_s)
+        for m in self.store.active_missions():
+            robot = self.fleet.get(m["robot_id"])
+            if robot is None or not robot["online"]:
+                self.control.finish(m["id"], "interrupted", "robot lost while the server was down")
+                continue
+            reply = await self.run_blocking(self._snapshot, m["robot_id"])
+            state = reply.state if reply is not None else None
+            if state is None:
+                continue
+            if state.mission_id != m["id"]:
+                self.control.finish(m["id"], "interrupted", "robot no longer runs this mission")
+            elif state.mission_status in TERMINAL_STATUSES:
+                self.control.finish(m["id"], state.mission_status, "ended while the server was down")
+            else:
+                self.fleet.set_mission(m["robot_id"], m["id"])
+                log.info("tracking mission %s on %s again", m["id"], m["robot_id"])
+
+    async def close(self) -> None:
+        self.hub.close()
+        for t in self.tasks:
+            t.cancel()
+        await asyncio.gather(*self.tasks, return_exceptions=True)
+        self.bridge.close()
+        if self.scene is not None:
+            self.scene.close()
+        if self.viser is not None:
+            await asyncio.to_thread(self.viser.stop)
+        if self.viser_http is not None:
+            await self.viser_http.aclose()
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        await asyncio.to_thread(self.bus.close)
+        self.store.close()
+        log.info("server context closed")
+
+
+async def open_context(settings: Settings, tokens: TokenBook) -> ServerContext:
+    """Open the store, the bus and (if enabled) viser, wire them together and start listening."""
+    loop = asyncio.get_running_loop()
+    store = Store(settings.db)
+    fleet = Fleet(stale_after_s=settings.stale_after_s)
+    fleet.add_known(store.robot_ids())
+    hub = EventHub(
+        loop, telemetry_limit=settings.sse_telemetry_queue, mission_limit=settings.sse_mission_queue
+    )
+    bus_config = BusConfig(
+        listen=list(settings.zenoh_listen),
+        connect=list(settings.zenoh_connect),
+        config_file=str(settings.zenoh_config) if settings.zenoh_config else None,
+    )
+    try:
+        bus = await asyncio.to_thread(Bus, bus_config)
+    except Exception:
+        store.close()
+        raise
+    control = MissionControl(bus, store, fleet, hub, request_timeout_s=settings.request_timeout_s)
+    executor = ThreadPoolExecutor(max_workers=32, thread_name_prefix="drnav-cmd")
+    bridge = Bridge(bus, store, fleet, hub, control)
+    ctx = ServerContext(settings, tokens, store, fleet, hub, bus, control, bridge, executor)
+    if settings.viser:
+        await asyncio.to_thread(_open_viser, ctx)
+    bridge.start()
+    ctx.tasks.append(loop.create_task(ctx._watch_stale()))
+    if store.active_missions():
+        ctx.tasks.append(loop.create_task(ctx._reconcile_after_restart()))
+    return ctx
+
+
+def _open_viser(ctx: ServerContext) -> None:
+    import viser
+
+    from .gui import GuiPanels
+    from .scene import SceneView
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, label="drnav", verbose=False)
+    ctx.viser = server
+    ctx.scene = SceneView(server, rate_hz=ctx.settings.scene_rate_hz)
+    ctx.scene.keyframe_requester = ctx.request_snapshot
+    ctx.gui = GuiPanels(server, ctx.roles, ctx.fleet, ctx.control, ctx.scene)
+    ctx.control.listeners.append(ctx.gui.on_mission)
+    ctx.control.listeners.append(ctx.scene.on_mission)
+    ctx.bridge.sinks.extend([ctx.scene, ctx.gui])
+    ctx.viser_http = httpx.AsyncClient(base_url=f"http://127.0.0.1:{server.get_port()}", timeout=10.0)

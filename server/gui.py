@@ -1,0 +1,215 @@
+"""The viser GUI panel: per client, commands for operators and a read-only panel for viewers.
+
+Operators get a robot selector, a target box with Find, Cancel, E-STOP and Release; everyone gets live status
+(mission state, step, last verdict) and notifications on verdicts and mission end. Button callbacks run on
+viser's thread pool (blocking is fine there) and go through the same ``MissionControl`` as the HTTP API, after
+re-checking the clicking client's role.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass, field
+from typing import Any
+
+import viser
+
+from .auth import Role
+from .fleet import Fleet
+from .missions import MissionControl, Outcome
+from .relay import ViserRoles
+from .scene import SceneView
+
+log = logging.getLogger(__name__)
+
+NO_ROBOT = "(no robot yet)"
+
+
+@dataclass
+class _Panel:
+    client: viser.ClientHandle
+    role: Role
+    robot: Any
+    status: Any
+    selected: str | None = None
+    controls: list[Any] = field(default_factory=list)
+
+
+class GuiPanels:
+    """Builds and updates one panel per connected viser client."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        roles: ViserRoles,
+        fleet: Fleet,
+        control: MissionControl,
+        scene: SceneView,
+    ) -> None:
+        self.server = server
+        self.roles = roles
+        self.fleet = fleet
+        self.control = control
+        self.scene = scene
+        self._lock = threading.Lock()
+        self._panels: dict[int, _Panel] = {}
+        self._last_verdict: dict[str, str] = {}
+        self._mission: dict[str, dict[str, Any]] = {}
+        self.refused_clicks = 0
+        server.on_client_connect(self._on_connect)
+        server.on_client_disconnect(self._on_disconnect)
+
+    # ------------------------------------------------------------ clients
+
+    def _robot_options(self) -> list[str]:
+        ids = [r["id"] for r in self.fleet.list()]
+        return ids or [NO_ROBOT]
+
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        role = self.roles.role_for_client(self.server, client.client_id)
+        gui = client.gui
+        options = self._robot_options()
+        gui.add_markdown(
+            f"**drnav mission control** · {'operator' if role is Role.OPERATOR else 'viewer (read-only)'}"
+        )
+        robot = gui.add_dropdown("Robot", options, initial_value=options[0])
+        status = gui.add_markdown("")
+        panel = _Panel(client, role, robot, status, selected=None if options[0] == NO_ROBOT else options[0])
+        robot.on_update(lambda _ev, p=panel: self._on_select(p))
+        if role is Role.OPERATOR:
+            target = gui.add_text("Target", initial_value="", hint="object to find, e.g. Mug")
+            find = gui.add_button("Find", icon=viser.Icon.SEARCH, color="blue")
+            cancel = gui.add_button("Cancel mission", icon=viser.Icon.PLAYER_STOP)
+            estop = gui.add_button("E-STOP", icon=viser.Icon.ALERT_OCTAGON, color="red")
+            release = gui.add_button("Release e-stop", icon=viser.Icon.PLAYER_PLAY)
+            find.on_click(lambda ev, p=panel: self._on_find(p, ev, str(target.value)))
+            cancel.on_click(lambda ev, p=panel: self._on_cancel(p, ev))
+            estop.on_click(lambda ev, p=panel: self._on_estop(p, ev, True))
+            release.on_click(lambda ev, p=panel: self._on_estop(p, ev, False))
+            panel.controls = [target, find, cancel, estop, release]
+        with self._lock:
+            self._panels[client.client_id] = panel
+        self._render_status(panel)
+        self._on_select(panel)
+
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            self._panels.pop(client.client_id, None)
+
+    def _panels_list(self) -> list[_Panel]:
+        with self._lock:
+            return list(self._panels.values())
+
+    # ------------------------------------------------------------ actions (viser thread pool)
+
+    def _authorised(self, panel: _Panel, event: Any) -> bool:
+        cid = getattr(event, "client_id", None)
+        role = self.roles.role_for_client(self.server, cid) if cid is not None else Role.VIEWER
+        if role is not Role.OPERATOR or panel.role is not Role.OPERATOR:
+            self.refused_clicks += 1
+            log.warning("viser client %s (%s) tried to command a robot: refused", cid, role)
+            return False
+        return True
+
+    def _notify(self, panel: _Panel, title: str, body: str, color: str) -> None:
+        try:
+            panel.client.add_notification(title, body, auto_close_seconds=4.0, color=color)  # type: ignore[arg-type]
+        except Exception:  # noqa: BLE001 - the client may have just gone
+            log.debug("notification to client %s failed", panel.client.client_id)
+
+    def _report(self, panel: _Panel, what: str, res: Any) -> None:
+        if res.outcome is Outcome.OK:
+            self._notify(panel, what, res.detail or "done", "green")
+        else:
+            self._notify(panel, f"{what}: {res.outcome.value.replace('_', ' ')}", res.detail, "red")
+
+    def _on_find(self, panel: _Panel, event: Any, target: str) -> None:
+        if not self._authorised(panel, event):
+            return
+        target = target.strip()
+        if not panel.selected or not (1 <= len(target) <= 100):
+            self._notify(panel, "Find", "choose a robot and type a target (1–100 characters)", "yellow")
+            return
+        self._report(panel, f"Find {target!r}", self.control.start_mission(panel.selected, target, None))
+
+    def _on_cancel(self, panel: _Panel, event: Any) -> None:
+        if not self._authorised(panel, event) or not panel.selected:
+            return
+        robot = self.fleet.get(panel.selected)
+        if not robot or not robot["mission_id"]:
+            self._notify(panel, "Cancel", f"{panel.selected} has no running mission", "yellow")
+            return
+        self._report(panel, "Cancel", self.control.cancel_mission(robot["mission_id"]))
+
+    def _on_estop(self, panel: _Panel, event: Any, engage: bool) -> None:
+        if not self._authorised(panel, event) or not panel.selected:
+            return
+        self._report(
+            panel, "E-STOP" if engage else "Release e-stop", self.control.set_estop(panel.selected, engage)
+        )
+
+    def _on_select(self, panel: _Panel) -> None:
+        value = str(panel.robot.value)
+        panel.selected = None if value == NO_ROBOT else value
+        if panel.selected:
+            off = self.scene.robot_offset(panel.selected)
+            state = self.fleet.state(panel.selected)
+            x, y = (state.x_m, state.y_m) if state else (0.0, 0.0)
+            try:
+                panel.client.camera.look_at = (off[0] + x, off[1] + y, 0.0)
+                panel.client.camera.position = (off[0] + x - 6.0, off[1] + y - 6.0, 8.0)
+            except Exception:  # noqa: BLE001 - camera state arrives with the client's first camera message
+                log.debug("could not move client %s camera", panel.client.client_id)
+        self._render_status(panel)
+
+    # ------------------------------------------------------------ live status (bus threads)
+
+    def _render_status(self, panel: _Panel) -> None:
+        rid = panel.selected
+        if rid is None:
+            panel.status.content = "_No robot online yet._"
+            return
+        r = self.fleet.get(rid) or {}
+        m = self._mission.get(rid)
+        state = "offline" if not r.get("online") else ("stale" if r.get("stale") else "online")
+        lines = [
+            f"**{rid}** · {state}{' · **E-STOP**' if r.get('estop') else ''}",
+            f"mode: `{r.get('mode') or '-'}` · step: {r.get('step') if r.get('step') is not None else '-'}",
+        ]
+        if m:
+            lines.append(f"mission: {m['target']!r} · **{m['status']}**")
+        lines.append(f"last verdict: {self._last_verdict.get(rid, '-')}")
+        panel.status.content = "  \n".join(lines)
+
+    def on_robot(self, view: dict[str, Any]) -> None:
+        options = self._robot_options()
+        for p in self._panels_list():
+            if tuple(p.robot.options) != tuple(options):
+                p.robot.options = options
+                if p.selected is None and options[0] != NO_ROBOT:
+                    p.robot.value = options[0]
+                    p.selected = options[0]
+            if p.selected == view["id"]:
+                self._render_status(p)
+
+    def on_mission(self, mission: dict[str, Any], event: dict[str, Any] | None) -> None:
+        rid = mission["robot_id"]
+        self._mission[rid] = mission
+        ended = mission["status"] in ("succeeded", "failed", "canceled", "interrupted")
+        for p in self._panels_list():
+            if p.selected == rid:
+                self._render_status(p)
+            if ended and event is not None and event.get("status") == mission["status"]:
+                color = "green" if mission["status"] == "succeeded" else "red"
+                self._notify(p, f"{rid}: mission {mission['status']}", f"target {mission['target']!r}", color)
+
+    def on_verdict(self, robot_id: str, verdict: dict[str, Any]) -> None:
+        kind = verdict.get("verdict")
+        self._last_verdict[robot_id] = f"{kind} (p_yes {verdict.get('p_yes', 0):.2f})"
+        for p in self._panels_list():
+            if p.selected == robot_id:
+                self._render_status(p)
+            if kind in ("agree", "disagree"):
+                color = "green" if kind == "agree" else "orange"
+                self._notify(p, f"{robot_id}: validator {kind}s", verdict.get("question") or "", color)

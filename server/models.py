@@ -1,0 +1,124 @@
+"""HTTP API v1 bodies, split by role: ``*Create`` (what a client sends) and ``*Public`` (what it gets back).
+
+Request bodies are strict: unknown fields, an empty or over-long target, or a description over 300 characters
+get a 422 that names the field.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+
+from transport.messages import ROBOT_ID_PATTERN
+
+MissionStatus = Literal[
+    "accepted", "exploring", "verifying", "succeeded", "failed", "canceled", "interrupted"
+]
+RobotIdPath = Annotated[
+    str, Field(pattern=ROBOT_ID_PATTERN, description="Robot id, [a-z0-9][a-z0-9_-]{0,31}.")
+]
+
+
+class MissionCreate(BaseModel):
+    """Body of ``POST /api/v1/robots/{id}/missions``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    target: Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=100)] = Field(
+        description="The object to find, 1–100 characters (e.g. 'Mug').", examples=["Mug"]
+    )
+    description: Annotated[str, StringConstraints(strip_whitespace=True, max_length=300)] | None = Field(
+        default=None,
+        description="Optional instance description, up to 300 characters.",
+        examples=["small red mug"],
+    )
+
+
+class Pose(BaseModel):
+    x: float = Field(description="Map-frame x, metres.")
+    y: float = Field(description="Map-frame y, metres.")
+    yaw: float = Field(description="Heading, radians, counter-clockwise from +x.")
+
+
+class RobotPublic(BaseModel):
+    id: str
+    online: bool = Field(description="The robot's liveliness token is present.")
+    last_seen_ns: int | None = Field(description="When the server last heard from it, Unix ns.")
+    mission_id: str | None = Field(description="The mission it is running, if any.")
+    pose: Pose | None
+    estop: bool
+    stale: bool = Field(
+        description="Online but no state for more than 2 s (addition to the DESIGN.md fields)."
+    )
+    mode: str | None = Field(default=None, description="What the robot reports doing (idle, exploring, …).")
+    step: int | None = Field(default=None, description="Agent step in the current mission.")
+    status_text: str = Field(default="", description="The robot's one-line progress message.")
+
+
+class MissionPublic(BaseModel):
+    id: str
+    robot_id: str
+    target: str
+    description: str | None
+    status: MissionStatus
+    created_ns: int
+    ended_ns: int | None
+    result: dict[str, Any] | None = Field(
+        description="How it ended (event, detail, step, data), once terminal."
+    )
+
+
+class EventPublic(BaseModel):
+    seq: int
+    stamp_ns: int
+    event: str
+    status: MissionStatus
+    step: int
+    detail: str
+    data: dict[str, Any] | None
+
+
+class DetectionPublic(BaseModel):
+    id: int
+    mission_id: str
+    robot_id: str
+    seq: int
+    det_id: int
+    stamp_ns: int
+    frame_id: int
+    label: str
+    kind: str
+    score: float
+    box_xyxy_px: list[float]
+    world_xyz_m: list[float] | None
+
+
+class VerdictPublic(BaseModel):
+    id: int
+    mission_id: str
+    robot_id: str
+    seq: int
+    stamp_ns: int
+    frame_id: int
+    det_id: int | None
+    verdict: Literal["agree", "disagree", "missed", "none"]
+    p_yes: float
+    question: str
+    answer: str
+    reason: str
+    crop_url: str | None = Field(description="Where to GET the JPEG the validator saw, if kept.")
+
+
+class MissionDetail(MissionPublic):
+    events: list[EventPublic]
+    detections: list[DetectionPublic]
+    verdicts: list[VerdictPublic]
+
+
+class EStopPublic(BaseModel):
+    estop: bool
+
+
+class Health(BaseModel):
+    status: Literal["ok"] = "ok"

@@ -1,0 +1,86 @@
+"""The server's configuration: one validated pydantic-settings object.
+
+Every field can come from the command line (``drnav server``), from an environment variable ``DRNAV_<NAME>``
+(e.g. ``DRNAV_PORT=8001``, ``DRNAV_TOKENS="operator:abc,viewer:def"``) or from a ``.env``-free default that works on
+loopback. The object refuses an insecure combination: a non-loopback bind without tokens configured.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+from pathlib import Path
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+LOOPBACK_NAMES = frozenset({"localhost", "ip6-localhost"})
+
+
+def is_loopback(host: str) -> bool:
+    """True if ``host`` names only the loopback interface (``127.0.0.0/8``, ``::1``, ``localhost``)."""
+    if host in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+class Settings(BaseSettings):
+    """Mission-control server settings. Units are in the names (``_s`` seconds, ``_ns`` nanoseconds)."""
+
+    model_config = SettingsConfigDict(env_prefix="DRNAV_", extra="forbid", validate_default=True)
+
+    host: str = Field(default="127.0.0.1", description="HTTP bind address; loopback unless told otherwise.")
+    port: int = Field(default=8000, ge=0, le=65535, description="HTTP port (0 = any free port).")
+    db: Path = Field(default=Path("drnav.db"), description="SQLite mission store path (WAL mode).")
+    tokens_file: Path | None = Field(
+        default=None, description="File of bearer tokens, one `role token` pair per line (# comments)."
+    )
+    tokens: str = Field(
+        default="",
+        description="Bearer tokens as `role:token,role:token` (env DRNAV_TOKENS), added to the file's.",
+    )
+    zenoh_listen: list[str] = Field(
+        default_factory=lambda: ["tcp/127.0.0.1:7447"], description="Zenoh endpoints the server listens on."
+    )
+    zenoh_connect: list[str] = Field(default_factory=list, description="Zenoh endpoints to connect to.")
+    zenoh_config: Path | None = Field(default=None, description="Optional Zenoh JSON5 config file.")
+    viser: bool = Field(default=True, description="Run the viser 3D view (served at /viser/).")
+    stale_after_s: float = Field(
+        default=2.0, gt=0, description="A robot is stale after this long without state."
+    )
+    request_timeout_s: float = Field(
+        default=2.0, gt=0, le=60, description="How long to wait for a robot's answer to a goal/cancel/e-stop."
+    )
+    sse_telemetry_queue: int = Field(
+        default=256,
+        ge=1,
+        le=100_000,
+        description="Per SSE client: telemetry events buffered before dropping.",
+    )
+    sse_mission_queue: int = Field(
+        default=10_000,
+        ge=1,
+        le=1_000_000,
+        description="Per SSE client: mission events buffered; a client further behind is disconnected.",
+    )
+    sse_ping_s: float = Field(default=10.0, gt=0, description="SSE keep-alive comment interval, seconds.")
+    lost_grace_s: float = Field(
+        default=3.0,
+        ge=0,
+        description="After start-up, a running mission whose robot is not back online within this is interrupted.",
+    )
+    scene_rate_hz: float = Field(
+        default=5.0, gt=0, le=60, description="Max viser scene refresh rate per robot."
+    )
+    graceful_shutdown_s: float = Field(default=2.0, ge=0, description="uvicorn timeout_graceful_shutdown.")
+
+    @model_validator(mode="after")
+    def _refuse_open_network_bind(self) -> Settings:
+        if not is_loopback(self.host) and not (self.tokens.strip() or self.tokens_file):
+            raise ValueError(
+                f"refusing to bind {self.host!r} (not loopback) without tokens: "
+                "pass --tokens FILE or set DRNAV_TOKENS"
+            )
+        return self

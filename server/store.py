@@ -1,0 +1,432 @@
+"""The mission store: SQLite (stdlib ``sqlite3``) in WAL mode.
+
+It holds missions, their events, the initiator's detections and the validator's verdicts with the JPEG crop the
+validator saw. Writes come from bus threads and HTTP worker threads, so one connection is shared behind a lock;
+every write commits at once, which with WAL keeps the history intact across a SIGKILL.
+
+Mission events are written once: a row is unique by ``(robot_id, mission_id, seq)``. Within a mission that is the
+``(robot, seq)`` key of the events stream; the mission id is part of it so that an agent process that restarts
+(and numbers its stream from 1 again) cannot have its new missions' events mistaken for duplicates.
+
+Domain code only: nothing here raises HTTP errors; lookups return None and writes return what happened.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import secrets
+import sqlite3
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from transport.messages import TERMINAL_STATUSES, Detections, MissionEvent, Verdicts
+
+log = logging.getLogger(__name__)
+
+ACTIVE_STATUSES = ("accepted", "exploring", "verifying")
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS missions (
+    id TEXT PRIMARY KEY,
+    robot_id TEXT NOT NULL,
+    target TEXT NOT NULL,
+    description TEXT,
+    status TEXT NOT NULL,
+    created_ns INTEGER NOT NULL,
+    ended_ns INTEGER,
+    result TEXT,
+    last_seq INTEGER NOT NULL DEFAULT 0
+);
+CREATE INDEX IF NOT EXISTS missions_robot ON missions (robot_id, created_ns);
+CREATE INDEX IF NOT EXISTS missions_created ON missions (created_ns);
+CREATE TABLE IF NOT EXISTS events (
+    id INTEGER PRIMARY KEY,
+    robot_id TEXT NOT NULL,
+    mission_id TEXT NOT NULL,
+    seq INTEGER NOT NULL,
+    stamp_ns INTEGER NOT NULL,
+    event TEXT NOT NULL,
+    status TEXT NOT NULL,
+    step INTEGER NOT NULL,
+    detail TEXT NOT NULL,
+    data TEXT,
+    UNIQUE (robot_id, mission_id, seq)
+);
+CREATE INDEX IF NOT EXISTS events_mission ON events (mission_id, seq);
+CREATE TABLE IF NOT EXISTS detections (
+    id INTEGER PRIMARY KEY,
+    robot_id TEXT NOT NULL,
+    mission_id TEXT NOT NULL,
+    seq INTEGER NOT NULL,
+    det_id INTEGER NOT NULL,
+    stamp_ns INTEGER NOT NULL,
+    frame_id INTEGER NOT NULL,
+    label TEXT NOT NULL,
+    kind TEXT NOT NULL,
+    score REAL NOT NULL,
+    box TEXT NOT NULL,
+    world TEXT,
+    UNIQUE (robot_id, mission_id, seq, det_id)
+);
+CREATE INDEX IF NOT EXISTS detections_mission ON detections (mission_id, id);
+CREATE TABLE IF NOT EXISTS verdicts (
+    id INTEGER PRIMARY KEY,
+    robot_id TEXT NOT NULL,
+    mission_id TEXT NOT NULL,
+    seq INTEGER NOT NULL,
+    stamp_ns INTEGER NOT NULL,
+    frame_id INTEGER NOT NULL,
+    det_id INTEGER,
+    verdict TEXT NOT NULL,
+    p_yes REAL NOT NULL,
+    question TEXT NOT NULL,
+    answer TEXT NOT NULL,
+    reason TEXT NOT NULL,
+    crop_jpeg BLOB,
+    UNIQUE (robot_id, mission_id, seq)
+);
+CREATE INDEX IF NOT EXISTS verdicts_mission ON verdicts (mission_id, id);
+"""
+
+
+def new_mission_id() -> str:
+    """A short unique mission id: time-ordered prefix plus randomness (``m-<ms base36>-<hex>``)."""
+    return f"m-{_base36(time.time_ns() // 1_000_000)}-{secrets.token_hex(3)}"
+
+
+def _base36(n: int) -> str:
+    digits = "0123456789abcdefghijklmnopqrstuvwxyz"
+    out = ""
+    while n:
+        n, r = divmod(n, 36)
+        out = digits[r] + out
+    return out or "0"
+
+
+def _mission_row(r: sqlite3.Row) -> dict[str, Any]:
+    return {
+        "id": r["id"],
+        "robot_id": r["robot_id"],
+        "target": r["target"],
+        "description": r["description"],
+        "status": r["status"],
+        "created_ns": r["created_ns"],
+        "ended_ns": r["ended_ns"],
+        "result": json.loads(r["result"]) if r["result"] else None,
+    }
+
+
+def event_dict(r: sqlite3.Row | dict[str, Any]) -> dict[str, Any]:
+    data = r["data"]
+    return {
+        "seq": r["seq"],
+        "stamp_ns": r["stamp_ns"],
+        "event": r["event"],
+        "status": r["status"],
+        "step": r["step"],
+        "detail": r["detail"],
+        "data": json.loads(data) if isinstance(data, str) else data,
+    }
+
+
+def verdict_dict(r: sqlite3.Row) -> dict[str, Any]:
+    return {
+        "id": r["id"],
+        "mission_id": r["mission_id"],
+        "robot_id": r["robot_id"],
+        "seq": r["seq"],
+        "stamp_ns": r["stamp_ns"],
+        "frame_id": r["frame_id"],
+        "det_id": r["det_id"],
+        "verdict": r["verdict"],
+        "p_yes": r["p_yes"],
+        "question": r["question"],
+        "answer": r["answer"],
+        "reason": r["reason"],
+        "crop_url": f"/api/v1/verdicts/{r['id']}/crop.jpg" if r["has_crop"] else None,
+    }
+
+
+def detection_dict(r: sqlite3.Row) -> dict[str, Any]:
+    return {
+        "id": r["id"],
+        "mission_id": r["mission_id"],
+        "robot_id": r["robot_id"],
+        "seq": r["seq"],
+        "det_id": r["det_id"],
+        "stamp_ns": r["stamp_ns"],
+        "frame_id": r["frame_id"],
+        "label": r["label"],
+        "kind": r["kind"],
+        "score": r["score"],
+        "box_xyxy_px": json.loads(r["box"]),
+        "world_xyz_m": json.loads(r["world"]) if r["world"] else None,
+    }
+
+
+_VERDICT_COLS = (
+    "id, mission_id, robot_id, seq, stamp_ns, frame_id, det_id, verdict, p_yes, question, answer, reason, "
+    "crop_jpeg IS NOT NULL AS has_crop"
+)
+
+
+class Store:
+    """Thread-safe SQLite mission store. ``close()`` when done."""
+
+    def __init__(self, path: Path | str) -> None:
+        self.path = Path(path)
+        if str(path) != ":memory:":
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(str(path), check_same_thread=False, isolation_level=None, timeout=5.0)
+        self._db.row_factory = sqlite3.Row
+        with self._lock:
+            self._db.execute("PRAGMA journal_mode=WAL")
+            # NORMAL is durable against a process crash (SIGKILL) in WAL mode; only power loss can drop the tail.
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.execute("PRAGMA foreign_keys=ON")
+            self._db.executescript(_SCHEMA)
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    def journal_mode(self) -> str:
+        with self._lock:
+            return str(self._db.execute("PRAGMA journal_mode").fetchone()[0])
+
+    # ------------------------------------------------------------ missions
+
+    def create_mission(
+        self, robot_id: str, target: str, description: str | None, *, mission_id: str | None = None
+    ) -> dict[str, Any]:
+        """Insert a new mission in status ``accepted`` and return it."""
+        mid = mission_id or new_mission_id()
+        now = time.time_ns()
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO missions (id, robot_id, target, description, status, created_ns) "
+                "VALUES (?, ?, ?, ?, 'accepted', ?)",
+                (mid, robot_id, target, description, now),
+            )
+        found = self.get_mission(mid)
+        assert found is not None
+        return found
+
+    def delete_mission(self, mission_id: str) -> None:
+        """Forget a mission that the robot never started (refused or unreachable)."""
+        with self._lock:
+            self._db.execute("DELETE FROM missions WHERE id = ? AND last_seq = 0", (mission_id,))
+
+    def get_mission(self, mission_id: str) -> dict[str, Any] | None:
+        with self._lock:
+            r = self._db.execute("SELECT * FROM missions WHERE id = ?", (mission_id,)).fetchone()
+        return _mission_row(r) if r else None
+
+    def list_missions(
+        self, robot_id: str | None = None, status: str | None = None, limit: int = 50
+    ) -> list[dict[str, Any]]:
+        """Missions, newest first, optionally filtered."""
+        where, args = [], []
+        if robot_id is not None:
+            where.append("robot_id = ?")
+            args.append(robot_id)
+        if status is not None:
+            where.append("status = ?")
+            args.append(status)
+        sql = "SELECT * FROM missions"
+        if where:
+            sql += " WHERE " + " AND ".join(where)
+        sql += " ORDER BY created_ns DESC, id DESC LIMIT ?"
+        with self._lock:
+            rows = self._db.execute(sql, (*args, limit)).fetchall()
+        return [_mission_row(r) for r in rows]
+
+    def active_missions(self, robot_id: str | None = None) -> list[dict[str, Any]]:
+        """Missions not yet in a terminal status, newest first."""
+        q = f"SELECT * FROM missions WHERE status IN ({','.join('?' * len(ACTIVE_STATUSES))})"
+        args: list[Any] = list(ACTIVE_STATUSES)
+        if robot_id is not None:
+            q += " AND robot_id = ?"
+            args.append(robot_id)
+        with self._lock:
+            rows = self._db.execute(q + " ORDER BY created_ns DESC", args).fetchall()
+        return [_mission_row(r) for r in rows]
+
+    def robot_ids(self) -> list[str]:
+        """Every robot that has a mission in the history."""
+        with self._lock:
+            rows = self._db.execute("SELECT DISTINCT robot_id FROM missions ORDER BY robot_id").fetchall()
+        return [r[0] for r in rows]
+
+    def finish_mission(
+        self, mission_id: str, status: str, result: dict[str, Any] | None
+    ) -> dict[str, Any] | None:
+        """Move an active mission to a terminal ``status``; returns it if it changed, None otherwise."""
+        assert status in TERMINAL_STATUSES, status
+        with self._lock:
+            cur = self._db.execute(
+                f"UPDATE missions SET status = ?, ended_ns = ?, result = ? WHERE id = ? AND status IN "
+                f"({','.join('?' * len(ACTIVE_STATUSES))})",
+                (
+                    status,
+                    time.time_ns(),
+                    json.dumps(result) if result else None,
+                    mission_id,
+                    *ACTIVE_STATUSES,
+                ),
+            )
+            changed = cur.rowcount > 0
+        return self.get_mission(mission_id) if changed else None
+
+    # ------------------------------------------------------------ events
+
+    def add_event(self, robot_id: str, ev: MissionEvent) -> tuple[bool, dict[str, Any] | None]:
+        """Write one mission event (once) and apply its status to the mission.
+
+        Returns ``(inserted, mission_if_changed)``. An event for a mission the store does not know (started by
+        someone else, or before this store existed) creates the mission from the event's target.
+        """
+        data = json.dumps(ev.data) if ev.data is not None else None
+        with self._lock:
+            cur = self._db.execute(
+                "INSERT OR IGNORE INTO events (robot_id, mission_id, seq, stamp_ns, event, status, step, detail, "
+                "data) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (robot_id, ev.mission_id, ev.seq, ev.stamp_ns, ev.event, ev.status, ev.step, ev.detail, data),
+            )
+            if cur.rowcount == 0:
+                return False, None
+            row = self._db.execute("SELECT * FROM missions WHERE id = ?", (ev.mission_id,)).fetchone()
+            if row is None:
+                self._db.execute(
+                    "INSERT INTO missions (id, robot_id, target, description, status, created_ns) "
+                    "VALUES (?, ?, ?, ?, 'accepted', ?)",
+                    (ev.mission_id, robot_id, ev.target or "?", ev.description or None, ev.stamp_ns),
+                )
+                row = self._db.execute("SELECT * FROM missions WHERE id = ?", (ev.mission_id,)).fetchone()
+            changed = False
+            # Terminal statuses are final, and an older event (redelivered from a cache) never rolls back a
+            # newer one.
+            if row["status"] not in TERMINAL_STATUSES and ev.seq > row["last_seq"]:
+                terminal = ev.status in TERMINAL_STATUSES
+                result = (
+                    json.dumps({"event": ev.event, "detail": ev.detail, "step": ev.step, "data": ev.data})
+                    if terminal
+                    else row["result"]
+                )
+                self._db.execute(
+                    "UPDATE missions SET status = ?, last_seq = ?, ended_ns = ?, result = ? WHERE id = ?",
+                    (ev.status, ev.seq, time.time_ns() if terminal else None, result, ev.mission_id),
+                )
+                changed = ev.status != row["status"] or terminal
+            elif row["status"] not in TERMINAL_STATUSES:
+                self._db.execute(
+                    "UPDATE missions SET last_seq = MAX(last_seq, ?) WHERE id = ?", (ev.seq, ev.mission_id)
+                )
+            mission = _mission_row(
+                self._db.execute("SELECT * FROM missions WHERE id = ?", (ev.mission_id,)).fetchone()
+            )
+        return True, (mission if changed else None)
+
+    def events(self, mission_id: str) -> list[dict[str, Any]]:
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT * FROM events WHERE mission_id = ? ORDER BY seq, id", (mission_id,)
+            ).fetchall()
+        return [event_dict(r) for r in rows]
+
+    # ------------------------------------------------------------ perception
+
+    def add_detections(self, robot_id: str, msg: Detections) -> list[dict[str, Any]]:
+        """Write a frame's proposals (those of a mission); returns the rows inserted."""
+        if msg.mission_id is None:
+            return []
+        out = []
+        with self._lock:
+            for d in msg.detections:
+                cur = self._db.execute(
+                    "INSERT OR IGNORE INTO detections (robot_id, mission_id, seq, det_id, stamp_ns, frame_id, "
+                    "label, kind, score, box, world) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        robot_id,
+                        msg.mission_id,
+                        msg.seq,
+                        d.det_id,
+                        msg.stamp_ns,
+                        msg.frame_id,
+                        d.label,
+                        d.kind,
+                        d.score,
+                        json.dumps(d.box_xyxy_px),
+                        json.dumps(d.world_xyz_m) if d.world_xyz_m is not None else None,
+                    ),
+                )
+                if cur.rowcount:
+                    r = self._db.execute("SELECT * FROM detections WHERE id = ?", (cur.lastrowid,)).fetchone()
+                    out.append(detection_dict(r))
+        return out
+
+    def add_verdict(self, robot_id: str, msg: Verdicts) -> dict[str, Any] | None:
+        """Write one verdict with its crop (once); returns the row, or None if a duplicate or not in a mission."""
+        if msg.mission_id is None:
+            return None
+        with self._lock:
+            cur = self._db.execute(
+                "INSERT OR IGNORE INTO verdicts (robot_id, mission_id, seq, stamp_ns, frame_id, det_id, verdict, "
+                "p_yes, question, answer, reason, crop_jpeg) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    robot_id,
+                    msg.mission_id,
+                    msg.seq,
+                    msg.stamp_ns,
+                    msg.frame_id,
+                    msg.det_id,
+                    msg.verdict,
+                    msg.p_yes,
+                    msg.question,
+                    msg.answer,
+                    msg.reason,
+                    msg.crop_jpeg,
+                ),
+            )
+            if not cur.rowcount:
+                return None
+            r = self._db.execute(
+                f"SELECT {_VERDICT_COLS} FROM verdicts WHERE id = ?", (cur.lastrowid,)
+            ).fetchone()
+        return verdict_dict(r)
+
+    def detections(self, mission_id: str, limit: int = 2000) -> list[dict[str, Any]]:
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT * FROM detections WHERE mission_id = ? ORDER BY id LIMIT ?", (mission_id, limit)
+            ).fetchall()
+        return [detection_dict(r) for r in rows]
+
+    def verdicts(
+        self, mission_id: str, limit: int = 2000, *, include_none: bool = True
+    ) -> list[dict[str, Any]]:
+        q = f"SELECT {_VERDICT_COLS} FROM verdicts WHERE mission_id = ?"
+        if not include_none:
+            q += " AND verdict != 'none'"
+        with self._lock:
+            rows = self._db.execute(q + " ORDER BY id LIMIT ?", (mission_id, limit)).fetchall()
+        return [verdict_dict(r) for r in rows]
+
+    def verdict_crop(self, verdict_id: int) -> bytes | None:
+        with self._lock:
+            r = self._db.execute("SELECT crop_jpeg FROM verdicts WHERE id = ?", (verdict_id,)).fetchone()
+        return bytes(r[0]) if r and r[0] is not None else None
+
+    def mission_detail(self, mission_id: str) -> dict[str, Any] | None:
+        """A mission with its ``events``, ``detections`` and ``verdicts``."""
+        m = self.get_mission(mission_id)
+        if m is None:
+            return None
+        m["events"] = self.events(mission_id)
+        m["detections"] = self.detections(mission_id)
+        m["verdicts"] = self.verdicts(mission_id)
+        return m
