@@ -27,6 +27,16 @@ log = logging.getLogger(__name__)
 
 WORLD_PRIORS = ("default", "shuffled")
 WALL_HEIGHT_M = 2.5
+WALL_COLORS = [
+    (232, 226, 214),
+    (214, 224, 232),
+    (226, 232, 214),
+    (236, 218, 210),
+    (220, 220, 220),
+    (240, 234, 200),
+]
+FLOOR_COLORS = [(150, 108, 70), (172, 132, 92), (112, 82, 56)]
+TILE_COLORS = [(214, 214, 208), (190, 200, 212), (200, 190, 170)]
 
 
 @lru_cache(maxsize=1)
@@ -63,13 +73,9 @@ def _try_generate(
     doors = connect_rooms(rng, rooms, float(pri["kitchen_living_open_p"]))
     width = max(r.x1 for r in rooms)
     depth = max(r.y1 for r in rooms)
-    wall_colors = [tuple(int(c) for c in rng.integers(170, 245, 3)) for _ in rooms]
+    wall_colors = [WALL_COLORS[int(rng.integers(len(WALL_COLORS)))] for _ in rooms]
     floor_colors = [
-        (
-            tuple(int(c) for c in rng.integers(90, 160, 3))
-            if r.room_type not in ("Bathroom", "Kitchen")
-            else tuple(int(c) for c in rng.integers(180, 230, 3))
-        )
+        (TILE_COLORS if r.room_type in ("Bathroom", "Kitchen") else FLOOR_COLORS)[int(rng.integers(3))]
         for r in rooms
     ]
     instances: list[Instance] = structural_instances(

@@ -16,6 +16,8 @@ import numpy as np
 from agent.sim.frame import InstanceMeta
 
 SCENE_FORMAT = "drnav.Scene/1"
+RENDER_CHUNK_M = 4.0
+"""Longest box edge (x, y) handed to the renderer; longer parts are split (same instance, same look)."""
 
 
 @dataclass(slots=True)
@@ -193,7 +195,9 @@ class Scene:
         (N, 3) float32 in 0..1, ``tex`` (N,) int32, ``noise`` (N,) float32. Cached until :meth:`invalidate`."""
         if self._arrays is not None and "lo" in self._arrays:
             return self._arrays
-        parts = [(inst.id, p) for inst in self.instances for p in inst.parts]
+        parts = [
+            (inst.id, q) for inst in self.instances for p in inst.parts for q in _chunks(p, RENDER_CHUNK_M)
+        ]
         n = len(parts)
         lo = np.zeros((n, 3), np.float64)
         hi = np.zeros((n, 3), np.float64)
@@ -248,6 +252,28 @@ class Scene:
     @classmethod
     def from_json(cls, s: str) -> Scene:
         return cls.from_dict(json.loads(s))
+
+
+def _chunks(p: Part, chunk_m: float) -> list[Part]:
+    """Split a long box into pieces no longer than ``chunk_m`` along x and y: the renderer's per-box nearest
+    depth is then a tight bound, so big walls and floors stop costing a test on every pixel behind them."""
+    nx = max(1, int(np.ceil((p.hi[0] - p.lo[0]) / chunk_m - 1e-9)))
+    ny = max(1, int(np.ceil((p.hi[1] - p.lo[1]) / chunk_m - 1e-9)))
+    if nx == 1 and ny == 1:
+        return [p]
+    xs = np.linspace(p.lo[0], p.hi[0], nx + 1)
+    ys = np.linspace(p.lo[1], p.hi[1], ny + 1)
+    return [
+        Part(
+            (float(xs[a]), float(ys[b]), p.lo[2]),
+            (float(xs[a + 1]), float(ys[b + 1]), p.hi[2]),
+            p.color,
+            p.texture,
+            p.noise,
+        )
+        for a in range(nx)
+        for b in range(ny)
+    ]
 
 
 def _instance_to_dict(i: Instance) -> dict:
