@@ -126,6 +126,7 @@ class _Worker:
         self, name: str, queue_size: int, handle: Callable[[Any], None], on_drop: Callable[[Any], None]
     ):
         self._items: deque[tuple[Any, bool]] = deque()
+        self._droppable = 0
         self._cond = threading.Condition()
         self._queue_size = max(1, queue_size)
         self._handle = handle
@@ -135,22 +136,21 @@ class _Worker:
         self._thread.start()
 
     def push(self, item: Any, droppable: bool) -> None:
-        """Queue an item; when full, the oldest droppable item goes (lossless items are never dropped)."""
+        """Queue an item. Droppable items are bounded (the oldest goes); lossless ones are never dropped."""
         dropped = None
         with self._cond:
             if self.closing:
                 return
-            if len(self._items) >= self._queue_size:
+            if droppable and self._droppable >= self._queue_size:
                 for i, (old, old_droppable) in enumerate(self._items):
                     if old_droppable:
                         dropped = old
                         del self._items[i]
+                        self._droppable -= 1
                         break
-                if dropped is None and droppable:
-                    dropped, item = item, None
-            if item is not None:
-                self._items.append((item, droppable))
-                self._cond.notify()
+            self._items.append((item, droppable))
+            self._droppable += droppable
+            self._cond.notify()
         if dropped is not None:
             self._on_drop(dropped)
 
@@ -161,13 +161,15 @@ class _Worker:
                     self._cond.wait(timeout=0.5)
                 if self.closing:
                     return
-                item, _ = self._items.popleft()
+                item, droppable = self._items.popleft()
+                self._droppable -= droppable
             self._handle(item)
 
     def stop(self, timeout_s: float) -> None:
         with self._cond:
             self.closing = True
             self._items.clear()
+            self._droppable = 0
             self._cond.notify_all()
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout_s)
@@ -256,6 +258,10 @@ class Bus:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    def _check_open(self) -> None:
+        if self._closing:
+            raise BusClosedError("the bus is closed")
 
     def _add(self, handle: BusHandle) -> BusHandle:
         handle._bus = self
@@ -363,6 +369,7 @@ class Bus:
         means yes when the key expression can match ``state`` or ``events``.
         """
         keys.validate_key_expr(key_expr)
+        self._check_open()
         if history is None:
             history = any(zenoh.KeyExpr(key_expr).intersects(f"drnav/*/{t}") for t in ("state", "events"))
         lossless = zenoh.KeyExpr(key_expr).intersects("drnav/*/events")
@@ -455,6 +462,7 @@ class Bus:
                 raise ValueError(f"serve({name!r}) needs a handler; only 'snapshot' has a default")
             handler = lambda _req: self.snapshot(robot_id)  # noqa: E731
         fn = handler
+        self._check_open()
         handle = BusHandle(key, [])
 
         def on_query(query: zenoh.Query) -> None:
@@ -532,6 +540,7 @@ class Bus:
     def declare_alive(self, robot_id: str) -> BusHandle:
         """Hold the liveliness token ``drnav/<robot_id>/alive`` until ``close()`` (or this process dies)."""
         key = keys.alive_key(robot_id)
+        self._check_open()
         return self._add(BusHandle(key, [self._session.liveliness().declare_token(key)]))
 
     def watch_alive(
@@ -539,6 +548,7 @@ class Bus:
     ) -> BusHandle:
         """Call ``callback(robot_id, alive)`` when a robot's token appears or goes (history: current ones too)."""
         key_expr = keys.ALL_ALIVE if robot_id is None else keys.alive_key(robot_id)
+        self._check_open()
 
         def deliver(item: tuple[str, bool]) -> None:
             if self._closing:

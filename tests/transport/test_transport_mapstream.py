@@ -1,0 +1,184 @@
+"""The tiled map stream converges to the exact grid: deltas, gaps, late joins, growth, bad tiles."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from transport import codec, messages
+from transport.mapstream import MapStreamDecoder, MapStreamEncoder, MapTileCache
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+# One step of a changing map: paint a rectangle, grow the map (new origin), or leave it unchanged.
+_paint = st.tuples(
+    st.just("paint"),
+    st.sampled_from(["cells", "room"]),
+    st.integers(0, 199),
+    st.integers(0, 199),
+    st.integers(1, 80),
+    st.integers(1, 80),
+    st.integers(0, 5),
+)
+_grow = st.tuples(
+    st.just("grow"), st.integers(0, 70), st.integers(0, 70), st.integers(0, 70), st.integers(0, 70)
+)
+_step = st.one_of(_paint, _paint, _paint, _grow, st.just(("same",)))
+
+
+def _apply_step(cells: np.ndarray, room: np.ndarray, origin: list[float], step: tuple, res_m: float):
+    if step[0] == "paint":
+        _, layer, i, j, h, w, v = step
+        grid = cells if layer == "cells" else room
+        grid[i % grid.shape[0] : i % grid.shape[0] + h, j % grid.shape[1] : j % grid.shape[1] + w] = v
+    elif step[0] == "grow":
+        _, top, bottom, left, right = step
+        cells = np.pad(cells, ((top, bottom), (left, right)))
+        room = np.pad(room, ((top, bottom), (left, right)))
+        origin = [origin[0] - left * res_m, origin[1] - top * res_m]
+    return cells, room, origin
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    steps=st.lists(_step, min_size=1, max_size=25),
+    lost=st.lists(st.booleans(), min_size=25, max_size=25),
+    join_at=st.integers(0, 10),
+    tile_size=st.sampled_from([16, 64]),
+)
+def test_decoder_converges_despite_lost_updates_and_late_join(steps, lost, join_at, tile_size) -> None:
+    clock = FakeClock()
+    enc = MapStreamEncoder(tile_size=tile_size, keyframe_interval_s=3.0, clock=clock)
+    dec = MapStreamDecoder()
+    res_m, origin = 0.05, [-2.0, -3.0]
+    cells = np.zeros((150, 170), np.uint8)
+    room = np.zeros_like(cells)
+    lossy_since_key = True  # the receiver has not seen a keyframe yet
+    for k, step in enumerate(steps):
+        clock.t += 1.0
+        cells, room, origin = _apply_step(cells, room, origin, step, res_m)
+        upd = enc.encode(
+            cells, room, res_m=res_m, origin_xy_m=(origin[0], origin[1]), room_labels=["Kitchen"]
+        )
+        if upd is None:
+            continue
+        # Through the wire codec, as a subscriber would receive it.
+        upd = codec.decode(codec.encode(upd))
+        if k < join_at or lost[k]:
+            lossy_since_key = True
+            continue
+        if upd.kind == "keyframe":
+            lossy_since_key = False
+        res = dec.apply(upd)
+        if not lossy_since_key:
+            assert not res.needs_keyframe, res
+            assert np.array_equal(dec.cells, cells) and np.array_equal(dec.room, room)
+            assert dec.origin_xy_m == (origin[0], origin[1]) and dec.room_labels == ["Kitchen"]
+        if not res.needs_keyframe:
+            # Whenever the decoder claims to be exact, it is.
+            assert np.array_equal(dec.cells, cells) and np.array_equal(dec.room, room)
+    # A keyframe on request always makes the receiver exact.
+    enc.request_keyframe()
+    clock.t += 0.1
+    final = enc.encode(cells, room, res_m=res_m, origin_xy_m=(origin[0], origin[1]))
+    assert final is not None and final.kind == "keyframe"
+    assert not dec.apply(codec.decode(codec.encode(final))).needs_keyframe
+    assert np.array_equal(dec.cells, cells) and np.array_equal(dec.room, room)
+
+
+def test_only_changed_tiles_are_sent_and_nothing_when_unchanged() -> None:
+    clock = FakeClock()
+    enc = MapStreamEncoder(keyframe_interval_s=10.0, clock=clock)
+    cells = np.zeros((480, 480), np.uint8)
+    cells[:, :] = messages.MapCell.FREE
+    key = enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0))
+    assert key is not None and key.kind == "keyframe" and len(key.tiles) == 64  # 8x8 tiles, room all zero
+    cells[70, 70] = messages.MapCell.OBSTACLE  # inside tile (1, 1)
+    cells[479, 0] = messages.MapCell.VISITED  # inside the edge tile (7, 0)
+    delta = enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0))
+    assert delta is not None and delta.kind == "delta"
+    assert sorted((t.layer, t.ti, t.tj) for t in delta.tiles) == [("cells", 1, 1), ("cells", 7, 0)]
+    assert len(codec.encode(delta)) < len(codec.encode(key)) / 10
+    assert enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0)) is None
+    clock.t = 11.0  # keyframe interval passed
+    again = enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0))
+    assert again is not None and again.kind == "keyframe" and again.seq == delta.seq + 1
+
+
+def test_gap_is_reported_and_a_snapshot_keyframe_continues_the_stream() -> None:
+    enc = MapStreamEncoder(keyframe_interval_s=1e9)
+    cache = MapTileCache()  # what the publishing bus keeps
+    dec = MapStreamDecoder()
+    cells = np.zeros((200, 300), np.uint8)
+    for k in range(6):
+        cells[k * 30 : k * 30 + 5, :] = k % 5 + 1
+        upd = enc.encode(cells, res_m=0.1, origin_xy_m=(1.0, 2.0))
+        assert upd is not None
+        cache.apply(upd)
+        if k in (0, 1, 4, 5):  # updates 2 and 3 are lost
+            res = dec.apply(upd)
+    assert res.needs_keyframe and dec.gaps == 1 and not np.array_equal(dec.cells, cells)
+    snap = cache.keyframe()
+    assert snap is not None and snap.kind == "keyframe" and snap.seq == enc.seq
+    assert not dec.apply(codec.decode(codec.encode(snap))).needs_keyframe
+    assert np.array_equal(dec.cells, cells)
+    cells[199, 299] = 5
+    nxt = enc.encode(cells, res_m=0.1, origin_xy_m=(1.0, 2.0))
+    assert nxt is not None and not dec.apply(nxt).needs_keyframe and np.array_equal(dec.cells, cells)
+
+
+def test_delta_before_keyframe_and_geometry_mismatch_ask_for_a_keyframe() -> None:
+    enc = MapStreamEncoder()
+    cells = np.ones((64, 64), np.uint8)
+    enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0))
+    cells[0, 0] = 2
+    delta = enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0))
+    assert delta is not None
+    dec = MapStreamDecoder()
+    res = dec.apply(delta)
+    assert not res.applied and res.needs_keyframe and "before any keyframe" in res.reason
+    grown = enc.encode(np.pad(cells, ((0, 10), (0, 0))), res_m=0.05, origin_xy_m=(0.0, 0.0))
+    assert grown is not None and grown.kind == "keyframe"  # growth forces a keyframe
+    assert dec.apply(grown).applied and dec.cells is not None and dec.cells.shape == (74, 64)
+    stale = delta.model_copy(update={"seq": grown.seq + 1})
+    assert dec.apply(stale).reason == "delta for a different map geometry"
+
+
+def test_corrupt_tile_leaves_the_grid_intact_and_asks_for_a_keyframe() -> None:
+    enc = MapStreamEncoder()
+    cells = np.full((128, 128), 1, np.uint8)
+    dec = MapStreamDecoder()
+    key = enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0))
+    assert key is not None and dec.apply(key).applied
+    before = dec.cells.copy()
+    cells[5, 5] = 2
+    delta = enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0))
+    assert delta is not None
+    bad_tile = delta.tiles[0].model_copy(update={"png": b"\x89PNG garbage"})
+    res = dec.apply(delta.model_copy(update={"tiles": [bad_tile]}))
+    assert res.needs_keyframe and "PNG" in res.reason and np.array_equal(dec.cells, before)
+    wrong_size = messages.MapTile(
+        layer="cells", ti=0, tj=0, png=codec.encode_tile(np.zeros((8, 8), np.uint8))
+    )
+    res = dec.apply(delta.model_copy(update={"tiles": [wrong_size], "seq": delta.seq + 1}))
+    assert res.needs_keyframe and np.array_equal(dec.cells, before)
+    broken_key = key.model_copy(update={"tiles": [bad_tile], "seq": 99})
+    assert not dec.apply(broken_key).applied and np.array_equal(dec.cells, before)
+
+
+def test_encoder_rejects_bad_layers_with_the_expected_shape() -> None:
+    import pytest
+
+    enc = MapStreamEncoder()
+    with pytest.raises(ValueError, match=r"uint8 array of shape \(H, W\)"):
+        enc.encode(np.zeros((4, 4), np.int8), res_m=0.05, origin_xy_m=(0, 0))
+    with pytest.raises(ValueError, match="expected"):
+        enc.encode(np.zeros((4, 4), np.uint8), np.zeros((4, 5), np.uint8), res_m=0.05, origin_xy_m=(0, 0))
