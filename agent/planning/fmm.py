@@ -163,11 +163,10 @@ class FMMPlanner:
                 self.name,
             )
         cells_uv = np.column_stack([cj + box[1].start + 0.5, ci + box[0].start + 0.5])
-        pts = [q.start_uv[None, :], cells_uv[1:]] if len(cells_uv) > 1 else [q.start_uv[None, :]]
-        end_in_goal_cell = q.exact_goal and (ci[-1] + box[0].start, cj[-1] + box[1].start) == q.goal_cell
-        if end_in_goal_cell:
-            if len(cells_uv) > 1:
-                pts[-1] = pts[-1][:-1]  # replace the goal cell's centre by the exact goal point
+        # exact start and goal points are joined to their own cells' centres: a diagonal step taken from a
+        # point off the centre could clip a blocked corner cell
+        pts = [q.start_uv[None, :], cells_uv]
+        if q.exact_goal and (ci[-1] + box[0].start, cj[-1] + box[1].start) == q.goal_cell:
             pts.append(q.goal_uv[None, :])
         uv = np.concatenate(pts, axis=0)
         if self.config.smooth:

@@ -91,10 +91,9 @@ class GridPlanner:
         cells[:, 1] += box[1].start
         uv = cells[:, ::-1] + 0.5
         end_cell = (int(cells[-1, 0]), int(cells[-1, 1]))
-        parts = [q.start_uv[None, :], uv[1:]]
+        # exact start and goal points are joined to their own cells' centres (see fmm.py)
+        parts = [q.start_uv[None, :], uv]
         if q.exact_goal and end_cell == q.goal_cell:
-            parts = [q.start_uv[None, :], uv[1:-1], q.goal_uv[None, :]] if len(uv) > 1 else parts
-            if len(uv) == 1:
-                parts.append(q.goal_uv[None, :])
+            parts.append(q.goal_uv[None, :])
         path = np.concatenate(parts) * costmap.res_m + np.asarray(costmap.origin_xy_m)
         return PlanResult.success(path, elapsed_ms(t0), self.name, cold=bool(cold or cold_map))

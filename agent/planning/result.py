@@ -57,6 +57,10 @@ class PlanResult:
         path_xy_m: np.ndarray, time_ms: float, planner: str, **extras: float | int | str | bool
     ) -> PlanResult:
         path = np.asarray(path_xy_m, dtype=np.float64).reshape(-1, 2)
+        if len(path) > 2:  # drop repeated points (e.g. a start placed exactly on a cell centre)
+            keep = np.ones(len(path), dtype=bool)
+            keep[1:-1] = np.any(path[1:-1] != path[:-2], axis=1)
+            path = path[keep]
         return PlanResult(True, PlanStatus.OK, "", path, path_length_m(path), time_ms, planner, dict(extras))
 
     @staticmethod
