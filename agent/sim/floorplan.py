@@ -152,8 +152,9 @@ def _door(rng, i: int, j: int, seg: tuple[str, float, float, float], open_plan: 
     if open_plan:
         a, b = s0 + 0.3, s1 - 0.3
     else:
-        width = rng.uniform(0.9, 1.1)
-        c = rng.uniform(s0 + 0.35 + width / 2, s1 - 0.35 - width / 2)
+        width = min(rng.uniform(0.9, 1.1), s1 - s0 - 0.4)
+        margin = min(0.35, (s1 - s0 - width) / 2)
+        c = rng.uniform(s0 + margin + width / 2, s1 - margin - width / 2)
         a, b = c - width / 2, c + width / 2
     if axis == "x":
         return Door(i, j, line - WALL_T_M, a, line + WALL_T_M, b, open_plan)

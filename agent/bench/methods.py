@@ -1,0 +1,41 @@
+"""Built-in methods: ``random`` (a floor for every metric) and ``oracle`` (a ceiling; privileged)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agent.bench import oracle as _oracle  # noqa: F401  (registers "oracle")
+from agent.bench.registry import EpisodeTask, MethodContext, register_method
+from agent.sim.frame import Action, Frame
+
+_MOVES = (Action.MOVE_AHEAD, Action.ROTATE_LEFT, Action.ROTATE_RIGHT, Action.LOOK_UP, Action.LOOK_DOWN)
+
+
+class RandomMethod:
+    """Uniform over the five motion actions; Stops with probability ``stop_p`` per step (``--method-opt``).
+
+    Reseeds from the episode seed, so its results do not depend on which worker ran the episode.
+    """
+
+    def __init__(self, ctx: MethodContext) -> None:
+        try:
+            self.stop_p = float(ctx.options.get("stop_p", "0.01"))
+        except ValueError as e:
+            raise ValueError(f"random: stop_p must be a number, got {ctx.options.get('stop_p')!r}") from e
+        if not 0.0 <= self.stop_p <= 1.0:
+            raise ValueError(f"random: stop_p must be in [0, 1], got {self.stop_p}")
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, task: EpisodeTask, frame: Frame) -> None:
+        self.rng = np.random.default_rng(task.seed)
+
+    def act(self, frame: Frame) -> Action:
+        if self.rng.random() < self.stop_p:
+            return Action.STOP
+        return _MOVES[int(self.rng.integers(len(_MOVES)))]
+
+    def info(self) -> dict:
+        return {}
+
+
+register_method("random", RandomMethod)
