@@ -10,6 +10,8 @@ import numpy as np
 
 from transport import Bus, BusConfig, codec, messages
 
+FIXED_STAMP_NS = 1_765_000_000_000_000_000
+
 
 def wait_until(pred: Callable[[], bool], timeout_s: float = 5.0, interval_s: float = 0.01) -> bool:
     """Poll pred until it is true or the timeout passes; returns its last value."""
@@ -65,7 +67,7 @@ def sample_messages() -> list[messages.WireMessage]:
         step=12,
         status_text="heading to frontier 3",
     )
-    return [
+    out = [
         state,
         map_key,
         messages.Frontiers(
@@ -156,6 +158,9 @@ def sample_messages() -> list[messages.WireMessage]:
         messages.SnapshotRequest(),
         messages.SnapshotReply(state=state, map=map_key),
     ]
+    for i, m in enumerate(out):  # fixed stamps, so two processes build identical samples
+        m.stamp_ns = FIXED_STAMP_NS + i
+    return out
 
 
 def same_content(a: messages.WireMessage, b: messages.WireMessage) -> bool:
