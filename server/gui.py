@@ -157,8 +157,11 @@ class GuiPanels:
             state = self.fleet.state(panel.selected)
             x, y = (state.x_m, state.y_m) if state else (0.0, 0.0)
             try:
-                panel.client.camera.look_at = (off[0] + x, off[1] + y, 0.0)
-                panel.client.camera.position = (off[0] + x - 6.0, off[1] + y - 6.0, 8.0)
+                # Up first: without it the client keeps its own up axis and can end up under the map plane.
+                cam = panel.client.camera
+                cam.up = (0.0, 0.0, 1.0)
+                cam.position = (off[0] + x - 5.0, off[1] + y - 5.0, 7.0)
+                cam.look_at = (off[0] + x, off[1] + y, 0.0)
             except Exception:  # noqa: BLE001 - camera state arrives with the client's first camera message
                 log.debug("could not move client %s camera", panel.client.client_id)
         self._render_status(panel)

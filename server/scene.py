@@ -148,6 +148,9 @@ class SceneView:
         self.renders = 0
         self.render_errors = 0
         server.scene.set_up_direction("+z")
+        server.initial_camera.up = (0.0, 0.0, 1.0)
+        server.initial_camera.position = (-5.0, -5.0, 8.0)
+        server.initial_camera.look_at = (3.0, 3.0, 0.0)
         server.scene.add_grid(
             "/grid", width=20.0, height=20.0, cell_size=1.0, section_size=5.0, position=(0, 0, -0.01)
         )

@@ -77,10 +77,10 @@ class ServerProcess:
         ]  # fmt: skip
         if not self.viser:
             cmd.append("--no-viser")
-        log = open(self.tmp / f"server-{self.port}.log", "ab")  # noqa: SIM115 - closed with the process
-        self.proc = subprocess.Popen(
-            cmd, cwd=REPO, env=_env(), stdout=log, stderr=subprocess.STDOUT, start_new_session=True
-        )
+        with open(self.tmp / f"server-{self.port}.log", "ab") as log:  # the child keeps its own descriptor
+            self.proc = subprocess.Popen(
+                cmd, cwd=REPO, env=_env(), stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+            )
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
@@ -146,10 +146,10 @@ class AgentProcess:
                 self.endpoint,
                 *self.extra,
             ]
-        log = open(self.tmp / f"agent-{self.robot}.log", "ab")  # noqa: SIM115
-        self.proc = subprocess.Popen(
-            cmd, cwd=REPO, env=_env(), stdout=log, stderr=subprocess.STDOUT, start_new_session=True
-        )
+        with open(self.tmp / f"agent-{self.robot}.log", "ab") as log:  # the child keeps its own descriptor
+            self.proc = subprocess.Popen(
+                cmd, cwd=REPO, env=_env(), stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+            )
         return self
 
     def log_text(self) -> str:

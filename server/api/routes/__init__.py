@@ -2,13 +2,14 @@
 
 from fastapi import APIRouter
 
-from . import estop, events, health, missions, robots, viser, web
+from . import estop, events, health, me, missions, robots, viser, web
 
 
 def all_routers() -> list[APIRouter]:
     """Every router, in mounting order (the dashboard's catch-all last)."""
     return [
         health.router,
+        me.router,
         robots.router,
         missions.router,
         estop.router,

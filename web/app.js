@@ -1,0 +1,201 @@
+// drnav dashboard: robots, mission form, live timeline, history, 3D view, E-STOP. No build step.
+import { ApiError, cancelMission, getMe, getMission, listMissions, listRobots, setEstop, startMission } from "./api.js";
+import { showHistory, showMission } from "./history.js";
+import { el, eventItem, insertByStamp, proposalItem, statusBadge, timelineFromDetail, verdictItem } from "./timeline.js";
+
+const $ = (id) => document.getElementById(id);
+const ACTIVE = new Set(["accepted", "exploring", "verifying"]);
+const S = { me: null, robots: new Map(), selected: null, shown: null, missions: new Map(), stream: null };
+
+function robotState(r) {
+  if (!r.online) return "offline";
+  return r.stale ? "stale" : "online";
+}
+
+function renderRobots() {
+  const list = $("robot-list");
+  const robots = [...S.robots.values()].sort((a, b) => a.id.localeCompare(b.id));
+  if (!robots.length) { list.replaceChildren(el("li", { class: "empty muted" }, "No robots yet.")); return; }
+  list.replaceChildren(...robots.map((r) => {
+    const state = robotState(r);
+    const actions = S.me?.can_command && r.online ? el("div", { class: "actions" },
+      r.estop ? el("button", { class: "secondary release", onclick: (e) => { e.stopPropagation(); estop(r.id, false); } }, "Release e-stop")
+        : el("button", { class: "secondary stop-one", onclick: (e) => { e.stopPropagation(); estop(r.id, true); } }, "E-stop")) : null;
+    return el("li", { class: `robot${r.id === S.selected ? " selected" : ""}`, dataset: { robot: r.id, state },
+        onclick: () => select(r.id) },
+      el("div", { class: "name" }, el("span", { class: "dot" }), r.id,
+        el("span", { class: `badge ${state === "stale" ? "stale" : ""}`, dataset: { role: "state" } }, state),
+        r.estop ? el("span", { class: "badge estop" }, "E-STOP") : null),
+      el("div", { class: "meta" }, `${r.mode || "–"}${r.step !== null && r.step !== undefined ? ` · step ${r.step}` : ""}`,
+        r.pose ? ` · (${r.pose.x.toFixed(1)}, ${r.pose.y.toFixed(1)})` : ""),
+      r.status_text ? el("div", { class: "meta" }, r.status_text) : null,
+      actions);
+  }));
+}
+
+function renderHead() {
+  const m = S.shown ? S.missions.get(S.shown) : null;
+  const head = $("mission-head");
+  if (!S.selected) { head.replaceChildren(el("span", { class: "muted" }, "Select a robot.")); return; }
+  if (!m) { head.replaceChildren(el("span", { class: "muted" }, `${S.selected}: no missions yet.`)); }
+  else {
+    head.replaceChildren(el("b", {}, `${m.robot_id}: find “${m.target}” `), statusBadge(m.status),
+      el("span", { class: "muted" }, ` · ${m.id}`), m.description ? el("div", { class: "muted" }, m.description) : null);
+  }
+  $("cancel").disabled = !(m && ACTIVE.has(m.status));
+}
+
+async function showMissionLive(id) {
+  S.shown = id;
+  const tl = $("timeline");
+  if (!id) { tl.replaceChildren(); renderHead(); return; }
+  const m = await getMission(id);
+  if (S.shown !== id) return;
+  S.missions.set(id, m);
+  tl.replaceChildren(...timelineFromDetail(m));
+  renderHead();
+}
+
+async function select(robotId) {
+  S.selected = robotId;
+  renderRobots();
+  const r = S.robots.get(robotId);
+  let id = r?.mission_id;
+  if (!id) {
+    const last = await listMissions({ robot_id: robotId, limit: 1 });
+    id = last.length ? last[0].id : null;
+  }
+  await showMissionLive(id);
+}
+
+function prepend(node) {
+  insertByStamp($("timeline"), node);
+}
+
+function onRobot(r) {
+  const prev = S.robots.get(r.id);
+  S.robots.set(r.id, r);
+  if (!S.selected) { select(r.id); return; }
+  renderRobots();
+  if (r.id === S.selected && r.mission_id && r.mission_id !== S.shown && r.mission_id !== prev?.mission_id) {
+    showMissionLive(r.mission_id);
+  }
+}
+
+function onMission({ mission, event }) {
+  S.missions.set(mission.id, { ...(S.missions.get(mission.id) || {}), ...mission });
+  if (mission.robot_id !== S.selected) return;
+  if (mission.id !== S.shown) {
+    if (ACTIVE.has(mission.status)) showMissionLive(mission.id);
+    return;
+  }
+  if (event) prepend(eventItem(event));
+  renderHead();
+}
+
+function onDetection(d) {
+  if (d.mission_id !== S.shown) return;
+  for (const det of d.detections) if (det.kind === "target") prepend(proposalItem(det));
+}
+
+function onVerdict(v) {
+  if (v.mission_id !== S.shown || v.verdict === "none") return;
+  prepend(verdictItem(v));
+}
+
+function connect() {
+  const es = new EventSource("/api/v1/events");
+  S.stream = es;
+  const conn = $("conn");
+  es.onopen = () => { conn.textContent = "live"; conn.className = "conn up"; };
+  es.onerror = () => { conn.textContent = "reconnecting…"; conn.className = "conn down"; };
+  const on = (kind, fn) => es.addEventListener(kind, (e) => { try { fn(JSON.parse(e.data)); } catch (err) { console.error(kind, err); } });
+  on("robot", onRobot);
+  on("mission", onMission);
+  on("detection", onDetection);
+  on("verdict", onVerdict);
+}
+
+function say(text, err = false) {
+  const m = $("form-msg");
+  m.textContent = text;
+  m.className = `form-msg${err ? " err" : ""}`;
+}
+
+async function estop(robotId, engage) {
+  try {
+    const r = await setEstop(robotId, engage);
+    const cur = S.robots.get(robotId);
+    if (cur) { cur.estop = r.estop; renderRobots(); }
+    say(`${robotId}: e-stop ${r.estop ? "ENGAGED" : "released"}`);
+  } catch (e) { say(`${robotId}: e-stop failed (${e.status || ""}) ${e.message}`, true); }
+}
+
+function wireForms() {
+  $("mission-form").addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    if (!S.selected) { say("Select a robot first.", true); return; }
+    const target = $("target").value.trim();
+    const description = $("description").value.trim();
+    $("find").disabled = true;
+    try {
+      const m = await startMission(S.selected, target, description || undefined);
+      say(`Mission ${m.id} accepted: finding “${m.target}” with ${m.robot_id}.`);
+      S.missions.set(m.id, m);
+      await showMissionLive(m.id);
+    } catch (e) {
+      const why = e instanceof ApiError ? `${e.status}: ${e.message}` : e.message;
+      say(`Not started — ${why}`, true);
+    } finally { $("find").disabled = false; }
+  });
+  $("cancel").addEventListener("click", async () => {
+    if (!S.shown) return;
+    try { const m = await cancelMission(S.shown); S.missions.set(m.id, m); renderHead(); say(`Mission ${m.id} canceled.`); }
+    catch (e) { say(`Cancel failed — ${e.status}: ${e.message}`, true); }
+  });
+  $("estop-all").addEventListener("click", async () => {
+    const online = [...S.robots.values()].filter((r) => r.online);
+    if (!online.length) { say("No robot online to stop.", true); return; }
+    await Promise.all(online.map((r) => estop(r.id, true)));
+  });
+  $("signin-form").addEventListener("submit", (ev) => {
+    ev.preventDefault();
+    location.href = `/?token=${encodeURIComponent($("signin-token").value.trim())}`;
+  });
+}
+
+async function route() {
+  const hash = location.hash || "#/";
+  const live = hash === "#/" || hash === "#";
+  document.querySelectorAll(".tab").forEach((t) => t.classList.toggle("active", (t.dataset.tab === "live") === live));
+  $("live").hidden = !live;
+  $("history").hidden = live;
+  if (live) {
+    if ($("viser").getAttribute("src") === "about:blank") $("viser").src = "/viser/";
+    return;
+  }
+  const detail = hash.match(/^#\/missions\/(.+)$/);
+  $("history-list").hidden = !!detail;
+  $("mission-detail").hidden = !detail;
+  if (detail) await showMission($("mission-detail"), decodeURIComponent(detail[1]));
+  else await showHistory($("history-list"));
+}
+
+async function main() {
+  wireForms();
+  try { S.me = await getMe(); } catch (e) {
+    if (e instanceof ApiError && e.status === 401) { $("signin").hidden = false; $("conn").textContent = "signed out"; return; }
+    throw e;
+  }
+  $("whoami").textContent = `${S.me.name} · ${S.me.role}`;
+  document.querySelectorAll(".operator-only").forEach((n) => { n.hidden = !S.me.can_command; });
+  for (const r of await listRobots()) S.robots.set(r.id, r);
+  renderRobots();
+  const first = [...S.robots.values()].sort((a, b) => (b.online - a.online) || a.id.localeCompare(b.id))[0];
+  if (first) await select(first.id);
+  connect();
+  window.addEventListener("hashchange", route);
+  await route();
+}
+
+main();
