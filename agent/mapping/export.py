@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.ndimage import binary_dilation
 
 from agent.mapping.semantic_map import SemanticMap
 
@@ -27,38 +28,77 @@ class CostmapConfig:
     """The simulated robot's radius (the sim collides against a 0.18 m inflation)."""
     inflation_radius_m: float = 0.5
     cost_scaling_factor: float = 3.0
+    lethal_radius_m: float = 0.0
+    """Also mark cells within this distance of an obstacle lethal. Planners that ignore graded costs (FMM)
+    then keep the robot's centre this far from obstacles; 0 leaves the obstacles as they are."""
+    clear_radius_m: float = 0.15
+    """Around ``clear_xy_m`` (the robot), cells made lethal only by ``lethal_radius_m`` are freed again, so a
+    robot standing near a wall can still plan away from it."""
 
 
-def occupancy_state(m: SemanticMap) -> np.ndarray:
+def occupancy_state(
+    m: SemanticMap,
+    lethal_radius_m: float = 0.0,
+    clear_xy_m: tuple[float, float] | None = None,
+    clear_radius_m: float = 0.15,
+) -> np.ndarray:
     """ROS OccupancyGrid values: -1 unknown, 0 free, 100 occupied (int8, the map's shape)."""
     state = np.full(m.shape, -1, dtype=np.int8)
     state[m.explored | m.visited] = 0
-    state[m.obstacle] = 100
+    occ = m.obstacle
+    if lethal_radius_m > 0.0 and occ.any():
+        ii, jj = np.nonzero(occ)
+        k = int(np.ceil(lethal_radius_m / m.res_m))
+        i0, i1 = max(0, int(ii.min()) - k), min(m.shape[0], int(ii.max()) + k + 1)
+        j0, j1 = max(0, int(jj.min()) - k), min(m.shape[1], int(jj.max()) + k + 1)
+        yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
+        grown = np.zeros(m.shape, dtype=bool)
+        grown[i0:i1, j0:j1] = binary_dilation(occ[i0:i1, j0:j1], structure=(yy * yy + xx * xx) <= k * k)
+        if clear_xy_m is not None:
+            ci, cj = m.world_to_cell(*clear_xy_m)
+            r = int(np.ceil(clear_radius_m / m.res_m))
+            sl = (slice(max(0, ci - r), ci + r + 1), slice(max(0, cj - r), cj + r + 1))
+            grown[sl] &= occ[sl]
+        occ = grown
+    state[occ] = 100
     return state
 
 
-def to_occupancy(m: SemanticMap) -> OccupancyMap:
+def to_occupancy(
+    m: SemanticMap, lethal_radius_m: float = 0.0, clear_xy_m: tuple[float, float] | None = None
+) -> OccupancyMap:
     from agent.planning import OccupancyMap
 
-    return OccupancyMap(state=occupancy_state(m), res_m=m.res_m, origin_xy_m=m.origin_xy_m)
+    return OccupancyMap(
+        state=occupancy_state(m, lethal_radius_m, clear_xy_m), res_m=m.res_m, origin_xy_m=m.origin_xy_m
+    )
 
 
-def to_costmap(m: SemanticMap, config: CostmapConfig | None = None) -> Costmap:
-    """Obstacles lethal with Nav2 inflation, unknown left unknown; ``version`` is the map's version."""
-    from agent.planning import Costmap
+def to_costmap(
+    m: SemanticMap,
+    config: CostmapConfig | None = None,
+    version: int | None = None,
+    clear_xy_m: tuple[float, float] | None = None,
+) -> Costmap:
+    """Obstacles lethal with Nav2 inflation, unknown left unknown.
+
+    ``version`` keys the planners' caches: pass a number that changes whenever the costs may have changed
+    (None draws a fresh process-unique one).
+    """
+    from agent.planning import Costmap, OccupancyMap
 
     c = config or CostmapConfig()
-    cm = Costmap.from_occupancy(
-        to_occupancy(m),
+    return Costmap.from_occupancy(
+        OccupancyMap(
+            state=occupancy_state(m, c.lethal_radius_m, clear_xy_m, c.clear_radius_m),
+            res_m=m.res_m,
+            origin_xy_m=m.origin_xy_m,
+        ),
         robot_radius_m=c.robot_radius_m,
         inflation_radius_m=c.inflation_radius_m,
         cost_scaling_factor=c.cost_scaling_factor,
+        version=version if version is not None else -1,
     )
-    try:
-        cm.version = m.version
-    except (AttributeError, TypeError):  # a frozen Costmap keeps its own version
-        pass
-    return cm
 
 
 @dataclass(frozen=True, slots=True)

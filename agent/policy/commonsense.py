@@ -108,19 +108,16 @@ def _layer_cells(m: SemanticMap, arr: np.ndarray, pool: int) -> tuple[np.ndarray
 
 
 def frontier_distances(inp: PolicyInput, field: GeodesicField | None) -> np.ndarray:
+    """Geodesic distance to the nearest reachable cell of each frontier (Euclidean to its goal if none is)."""
     rx, ry = inp.robot_xy_m
-    out = np.empty(len(inp.frontiers))
-    for k, f in enumerate(inp.frontiers):
-        gx, gy = f.goal_xy_m
-        d = field.at(gx, gy) if field is not None else math.inf
-        if not math.isfinite(d):
-            # fall back to the nearest sample of the cluster (the goal cell can sit on a coarse obstacle)
-            d = (
-                min((field.at(*xy) for xy in _samples(inp.map, f.cells_ij, 6)), default=math.inf)
-                if field
-                else d
-            )
-        out[k] = d
+    out = np.full(len(inp.frontiers), math.inf)
+    if field is not None:
+        f = field.coarsen
+        h, w = field.field.shape
+        for k, fr in enumerate(inp.frontiers):
+            ci = np.clip(fr.cells_ij[:, 0] // f, 0, h - 1)
+            cj = np.clip(fr.cells_ij[:, 1] // f, 0, w - 1)
+            out[k] = float(field.field[ci, cj].min())
     if not np.isfinite(out).any():
         out = np.array([math.hypot(f.goal_xy_m[0] - rx, f.goal_xy_m[1] - ry) for f in inp.frontiers])
     return out
@@ -141,6 +138,8 @@ class EscPolicy:
     """ESC: PSL over object, room and distance rules."""
 
     name = "esc"
+    switch_margin = 0.1
+    """Score by which a new frontier must beat the current one before the robot changes its mind."""
 
     def __init__(self, priors: PriorProvider | None = None, weights: EscWeights | None = None):
         self.priors = priors or PriorProvider()
@@ -224,6 +223,8 @@ class NearestFrontierPolicy:
     """Frontier-based exploration (Yamauchi; CoW's FBE): the geodesically nearest usable frontier."""
 
     name = "nearest"
+    switch_margin = 1.0
+    """Metres by which a new frontier must be nearer before the robot changes its mind."""
 
     def __init__(self, min_distance_m: float = 0.5):
         self.min_distance_m = min_distance_m

@@ -1,0 +1,545 @@
+"""The mission loop of one episode: ESC behaviours, frontier exploration, FMM stepping, Doubly Right goals.
+
+Per step (``Navigator.step(frame, perception)``):
+
+1. fuse the frame into the semantic map (depth, pose, the detections' objects and rooms, validator vetoes);
+2. update target candidates and their confirmation (``targets``);
+3. Stop when a confirmed candidate is in view, proposed this frame, within ``stop_distance_m`` (depth at the
+   detection), and, for the validator rules, agreed with on this frame;
+4. otherwise pick the goal: a confirmed candidate, or an unconfirmed one within ``goal_approach_radius_m``
+   (ESC goes straight to a detected goal within 5 m; Doubly Right's reassessment moves closer), else the best
+   frontier of the policy;
+5. plan with the planning interface only when the goal changed, the map near the path changed, the robot
+   left the path, or the path ran out; then follow the short-term goal with discrete actions.
+
+Failures are handled as values: a blocked move marks an obstacle ahead and replans; ``max_failed_moves``
+blocked moves or no progress over ``stuck_window_steps`` abandon the frontier (or candidate); an unreachable
+frontier is excluded. The navigator reads only depth, intrinsics, the camera pose and the pose sensor.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from agent.control.stepping import StepConfig, follow, tilt_toward, turn_toward
+from agent.control.targets import Candidate, CandidateSet, ConfirmConfig
+from agent.geometry import Pose2D
+from agent.mapping import (
+    CostmapConfig,
+    FrontierConfig,
+    FrontierTracker,
+    MapConfig,
+    SemanticMap,
+    to_costmap,
+)
+from agent.perception import Detection, PerceptionStep, Prompts, TargetSpec, VerdictKind
+from agent.policy import FrontierPolicy, PolicyInput, PriorProvider, ScoredFrontier
+from agent.policy.knowledge import ROOM_TYPES
+from agent.sim.frame import Action
+
+log = logging.getLogger(__name__)
+
+Status = Literal["exploring", "verifying", "succeeded", "failed"]
+
+
+@dataclass(frozen=True, slots=True)
+class NavConfig:
+    """Behaviour tunables; lengths in metres, angles in radians, counts in steps."""
+
+    look_around: bool = True
+    """ESC's initial 360 degree look-around (12 turns of 30 degrees)."""
+    explore_tilt_rad: float = 0.0
+    goal_approach_radius_m: float = 5.0
+    """Go straight to an unconfirmed target candidate this close (ESC)."""
+    success_distance_m: float = 1.0
+    stop_distance_m: float = 0.92
+    """Stop only when the detection's nearest depth point is this close (the success rule measures to the
+    object's footprint, which is never farther than its nearest visible point)."""
+    approach_tolerance_m: float = 0.6
+    """Plan to within this of a candidate's position (the object itself sits on obstacle cells)."""
+    candidate_tolerances_m: tuple[float, ...] = (0.8, 1.0, 1.3)
+    """Wider tolerances tried in turn when no free cell lies within ``approach_tolerance_m``."""
+    aim_distance_m: float = 2.5
+    """Within this of a candidate, tilt the camera toward its height."""
+    frontier_reached_m: float = 0.5
+    frontier_tolerance_m: float = 0.5
+    """Planner goal tolerance for frontiers: frontier cells often lie next to walls, inside the lethal band."""
+    max_exclusion_resets: int = 3
+    """When every frontier has been abandoned, forget the abandonments this many times before giving up."""
+    rerank_every_steps: int = 12
+    replan_every_steps: int = 25
+    path_deviation_m: float = 0.4
+    max_failed_moves: int = 4
+    stuck_window_steps: int = 30
+    stuck_min_progress_m: float = 0.3
+    candidate_patience_steps: int = 14
+    """Steps near an unconfirmed (or not re-detected) candidate before it is given up."""
+    veto_limit: int = 3
+    """Validator vetoes at a place after which target proposals there are ignored for good."""
+    prompt_objects: int = 10
+    """Co-occurring object categories (from the priors) prompted for the map's object channels."""
+    max_frontier_tries: int = 3
+    """Frontiers tried per step when planning to the best ones fails."""
+    map: MapConfig = field(default_factory=MapConfig)
+    frontier: FrontierConfig = field(default_factory=FrontierConfig)
+    costmap: CostmapConfig = field(default_factory=lambda: CostmapConfig(lethal_radius_m=0.22))
+    step: StepConfig = field(default_factory=StepConfig)
+
+
+@dataclass(slots=True)
+class NavGoal:
+    kind: Literal["frontier", "candidate", "viewpoint"]
+    xy_m: tuple[float, float]
+    tolerance_m: float
+    candidate: Candidate | None = None
+
+
+@dataclass(slots=True)
+class StepInfo:
+    """What the last step did, for telemetry and logs."""
+
+    step: int = 0
+    action: Action = Action.STOP
+    status: Status = "exploring"
+    goal: NavGoal | None = None
+    path_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    path_planner: str = ""
+    replanned: bool = False
+    frontiers: list[ScoredFrontier] = field(default_factory=list)
+    placed: dict[int, tuple[float, float] | None] = field(default_factory=dict)
+    """det_id -> map position of this frame's detections."""
+    reason: str = ""
+
+
+class Navigator:
+    """One mission's state. ``reset`` for a new target; ``step`` once per frame."""
+
+    def __init__(
+        self,
+        policy: FrontierPolicy,
+        planner: Any,
+        confirm: ConfirmConfig | None = None,
+        config: NavConfig | None = None,
+        priors: PriorProvider | None = None,
+    ):
+        self.policy = policy
+        self.planner = planner
+        self.confirm = confirm or ConfirmConfig()
+        self.config = config or NavConfig()
+        self.priors = priors or PriorProvider()
+        self.target = TargetSpec("Unknown")
+        self.map: SemanticMap | None = None
+
+    # -- mission setup --------------------------------------------------------------------------------------
+    def reset(self, target: TargetSpec, frame: Any) -> None:
+        c = self.config
+        self.target = target
+        self.map = SemanticMap(frame.pose, c.map)
+        self.frontiers = FrontierTracker(self.map, c.frontier)
+        self.candidates = CandidateSet(self.confirm)
+        self.status: Status = "exploring"
+        self.steps = 0
+        self.goal: NavGoal | None = None
+        self.path = np.zeros((0, 2))
+        self._path_planner = ""
+        self._path_step = -(10**9)
+        self._corridor: tuple[np.ndarray, np.ndarray] | None = None
+        self._corridor_obst = 0
+        self._path_map_shape = self.map.shape
+        self._ranked: list[ScoredFrontier] = []
+        self._ranked_step = -(10**9)
+        self._excluded: list[tuple[float, float]] = []
+        self._failed_moves = 0
+        self._recent: deque[tuple[float, float]] = deque(maxlen=c.stuck_window_steps)
+        self._last_action: Action | None = None
+        self._last_pose: Pose2D | None = None
+        self._look_turns = 12 if c.look_around else 0
+        self._exclusion_resets = 0
+        self._viewpoint_side = 1
+        self.info = StepInfo()
+        self.cost_plans = 0
+        tp = self.priors.get(target.category)
+        objs = sorted(tp.objects.items(), key=lambda kv: -kv[1])[: c.prompt_objects]
+        self._prompt_objects = [o for o, _ in objs]
+
+    def prompts(self) -> Prompts:
+        """The initiator prompts: the target, the room types and the target's likely neighbours."""
+        return Prompts(self.target, list(ROOM_TYPES), list(self._prompt_objects))
+
+    # -- one step -------------------------------------------------------------------------------------------
+    def step(self, frame: Any, percep: PerceptionStep | None) -> Action:
+        if self.map is None:
+            raise RuntimeError("Navigator.step before reset")
+        self.steps += 1
+        info = StepInfo(step=self.steps)
+        self.info = info
+        pose: Pose2D = frame.pose
+        self._note_motion(pose)
+        m = self.map
+        m.mark_visited(pose)
+        m.integrate_depth(frame.depth_m, frame.intrinsics, frame.camera)
+        stop_det = self._fuse_perception(frame, percep, pose, info) if percep is not None else None
+        if stop_det is not None:
+            return self._finish(Action.STOP, "succeeded", info, "confirmed target in view within reach")
+        action = self._decide(frame, pose, percep, info)
+        if action is None:
+            return self._finish(Action.STOP, "failed", info, info.reason or "nothing left to explore")
+        info.status = self.status
+        return self._finish(action, self.status, info, info.reason)
+
+    def _finish(self, action: Action, status: Status, info: StepInfo, reason: str) -> Action:
+        self.status = status
+        info.action, info.status, info.reason = action, status, reason
+        info.goal = self.goal
+        info.path_xy_m = self.path
+        info.path_planner = self._path_planner
+        info.frontiers = self._ranked
+        self._last_action = action
+        return action
+
+    def _note_motion(self, pose: Pose2D) -> None:
+        c = self.config
+        if self._last_action is Action.MOVE_AHEAD and self._last_pose is not None:
+            moved = math.hypot(pose.x_m - self._last_pose.x_m, pose.y_m - self._last_pose.y_m)
+            if moved < 0.2 * c.step.move_m:
+                self._failed_moves += 1
+                self._mark_blocked(pose)
+                self._path_step = -(10**9)  # force a replan around the new obstacle
+        self._last_pose = pose
+        self._recent.append((pose.x_m, pose.y_m))
+
+    def _mark_blocked(self, pose: Pose2D) -> None:
+        """A blocked MoveAhead: something the camera missed stands just ahead. Put it in the map."""
+        m = self.map
+        assert m is not None
+        cy, sy = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+        pts = []
+        for ahead in (0.3, 0.38):
+            for lat in (-0.12, -0.06, 0.0, 0.06, 0.12):
+                pts.append((pose.x_m + ahead * cy - lat * sy, pose.y_m + ahead * sy + lat * cy))
+        ii, jj = m.grid.world_to_cell(np.array([p[0] for p in pts]), np.array([p[1] for p in pts]))
+        ok = m.grid.inside(ii, jj)
+        m.obstacle[ii[ok], jj[ok]] = True
+        m.mark_dirty(ii[ok], jj[ok])
+        m.version += 1
+
+    # -- perception into the map and the candidates ---------------------------------------------------------
+    def _fuse_perception(
+        self, frame: Any, percep: PerceptionStep, pose: Pose2D, info: StepInfo
+    ) -> Detection | None:
+        m = self.map
+        assert m is not None
+        depth, intr, cam = frame.depth_m, frame.intrinsics, frame.camera
+        by_det: dict[int, Candidate] = {}
+        ranges: dict[int, float] = {}
+        for d in percep.detections:
+            if d.kind == "room":
+                m.place_room(d.label, d.score, d.box_xyxy, depth, intr, cam)
+                continue
+            label = self.target.category if d.kind == "target" else d.label
+            placed = m.place_detection(label, d.score, d.box_xyxy, depth, intr, cam, d.mask)
+            info.placed[d.det_id] = placed.xy_m
+            if d.kind != "target" or placed.xy_m is None:
+                continue
+            if self._vetoed(placed.xy_m):
+                continue
+            c = self.candidates.observe(placed.xy_m, self._median_z(d, depth, intr, cam), d.score, self.steps)
+            by_det[d.det_id] = c
+            ranges[d.det_id] = placed.range_m if placed.range_m is not None else math.inf
+        reviewed: set[int] = set()
+        for v in percep.verdicts:
+            if v.detection is None or v.detection.det_id not in by_det:
+                continue
+            c = by_det[v.detection.det_id]
+            reviewed.add(v.detection.det_id)
+            self.candidates.review(c, v.kind is VerdictKind.AGREE, v.p_yes, pose)
+            if v.kind is VerdictKind.DISAGREE:
+                m.place_rejection(1.0, v.detection.box_xyxy, depth, intr, cam, v.detection.mask)
+        for d in percep.rejected:
+            c = by_det.get(d.det_id)
+            if d.det_id not in reviewed:
+                # rejected without a review: perception has exhausted this candidate
+                m.place_rejection(float(self.config.veto_limit), d.box_xyxy, depth, intr, cam, d.mask)
+                if c is not None:
+                    self.candidates.drop(c, "vetoed for good by the validator")
+            elif c is not None and self._vetoed(c.xy_m):
+                self.candidates.drop(c, f"vetoed {self.config.veto_limit} times")
+        # Stop: a confirmed candidate proposed in this frame, close enough, and (validator rules) agreed now
+        needs_agree = self.confirm.rule in ("validator", "multiview")
+        agreed_now = percep.confirmed.det_id if percep.confirmed is not None else None
+        for det_id, c in by_det.items():
+            if not c.confirmed or c.dropped or ranges[det_id] > self.config.stop_distance_m:
+                continue
+            if needs_agree and det_id != agreed_now:
+                continue
+            return next(d for d in percep.detections if d.det_id == det_id)
+        return None
+
+    def _vetoed(self, xy_m: tuple[float, float]) -> bool:
+        m = self.map
+        assert m is not None
+        i, j = m.world_to_cell(*xy_m)
+        h, w = m.shape
+        return 0 <= i < h and 0 <= j < w and float(m.rejected[i, j]) >= self.config.veto_limit
+
+    @staticmethod
+    def _median_z(d: Detection, depth: np.ndarray, intr: Any, cam: Any) -> float:
+        from agent.mapping import box_pixels, foreground_points
+
+        v, u = box_pixels(d.box_xyxy, intr, 3, d.mask)
+        pts = foreground_points(depth, v, u, intr, cam, masked=d.mask is not None)
+        return float(np.median(pts[:, 2])) if pts.shape[0] else 0.5
+
+    # -- deciding the action --------------------------------------------------------------------------------
+    def _decide(
+        self, frame: Any, pose: Pose2D, percep: PerceptionStep | None, info: StepInfo
+    ) -> Action | None:
+        c = self.config
+        cam = frame.camera
+        robot = (pose.x_m, pose.y_m)
+        if self._look_turns > 0:
+            tilt = tilt_toward(cam.tilt_rad, c.explore_tilt_rad, c.step)
+            if tilt is not None:
+                return tilt
+            self._look_turns -= 1
+            self.frontiers.update()
+            return Action.ROTATE_LEFT
+
+        cand = self.candidates.best_goal(robot, c.goal_approach_radius_m)
+        if cand is not None:
+            self.status = "verifying" if not cand.confirmed else "exploring"
+            act = self._toward_candidate(cand, frame, pose, percep, info)
+            if act is not None:
+                return act
+        self.status = "exploring"
+        tilt = tilt_toward(cam.tilt_rad, c.explore_tilt_rad, c.step)
+        if tilt is not None:
+            return tilt
+        return self._explore(pose, robot, info)
+
+    def _toward_candidate(
+        self, cand: Candidate, frame: Any, pose: Pose2D, percep: PerceptionStep | None, info: StepInfo
+    ) -> Action | None:
+        """Approach a candidate, face it, aim the camera, and look again from other viewpoints when asked.
+
+        Returns None when the candidate was given up (the caller explores instead)."""
+        c = self.config
+        dist = math.dist(cand.xy_m, (pose.x_m, pose.y_m))
+        if dist <= c.aim_distance_m:
+            wanted = math.atan2(cand.z_m - frame.camera.height_m, max(dist, 0.3))
+            tilt = tilt_toward(frame.camera.tilt_rad, wanted, c.step)
+            if tilt is not None:
+                return tilt
+        near = dist <= c.stop_distance_m + 0.15
+        g = self.goal
+        travelling_to_viewpoint = (
+            g is not None and g.kind == "viewpoint" and g.candidate is cand and not self._path_done(pose)
+        )
+        if near and not travelling_to_viewpoint:
+            turn = turn_toward(pose, cand.xy_m, c.step)
+            if turn is not None:
+                return turn
+            cand.approach_steps += 1
+            if cand.approach_steps > c.candidate_patience_steps:
+                self.candidates.drop(cand, "not confirmed from close by")
+                self.goal = None
+                return None
+            if (percep is not None and percep.reassess) or cand.approach_steps % 4 == 0:
+                # another viewpoint: 0.8 m from the candidate, 60 degrees around it
+                self._viewpoint_side *= -1
+                a = math.atan2(pose.y_m - cand.xy_m[1], pose.x_m - cand.xy_m[0]) + self._viewpoint_side * 1.05
+                vp = (cand.xy_m[0] + 0.8 * math.cos(a), cand.xy_m[1] + 0.8 * math.sin(a))
+                self._set_goal(NavGoal("viewpoint", vp, 0.2, cand))
+                act = self._follow_goal(pose, info)
+                if act is not None:
+                    return act
+            # a small turn and back gives the detector a new frame of the same view
+            return Action.ROTATE_LEFT
+        if not travelling_to_viewpoint:
+            self._set_goal(NavGoal("candidate", cand.xy_m, c.approach_tolerance_m, cand))
+        act = self._follow_goal(pose, info)
+        if act is not None:
+            return act
+        if not self._plan_ok:
+            if travelling_to_viewpoint:
+                self.goal = None
+                return Action.ROTATE_LEFT
+            self.candidates.drop(cand, "no path to it")
+            self.goal = None
+            return None
+        return turn_toward(pose, cand.xy_m, c.step) or Action.ROTATE_LEFT
+
+    def _set_goal(self, goal: NavGoal) -> None:
+        old = self.goal
+        if old is None or old.kind != goal.kind or math.dist(old.xy_m, goal.xy_m) > 0.25:
+            self._failed_moves = 0
+            self._path_step = -(10**9)
+            self._recent.clear()  # progress is measured toward the current goal only
+        self.goal = goal
+
+    def _path_done(self, pose: Pose2D) -> bool:
+        return (
+            self.goal is not None and math.dist(self.goal.xy_m, (pose.x_m, pose.y_m)) <= self.goal.tolerance_m
+        )
+
+    def _stuck(self) -> bool:
+        c = self.config
+        if len(self._recent) < c.stuck_window_steps:
+            return False
+        x0, y0 = self._recent[0]
+        return max(math.hypot(x - x0, y - y0) for x, y in self._recent) < c.stuck_min_progress_m
+
+    def _explore(self, pose: Pose2D, robot: tuple[float, float], info: StepInfo) -> Action | None:
+        c = self.config
+        m = self.map
+        assert m is not None
+        frontiers = self.frontiers.update()
+        g = self.goal
+        need = g is None or g.kind != "frontier"
+        if not need and g is not None:
+            if math.dist(g.xy_m, robot) <= c.frontier_reached_m or not self._still_frontier(g.xy_m):
+                need = True
+            elif self._failed_moves >= c.max_failed_moves or self._stuck():
+                self._abandon(g.xy_m, "stuck")
+                need = True
+            elif self.steps - self._ranked_step >= c.rerank_every_steps:
+                # periodic re-ranking, with hysteresis: switch only for a clearly better frontier
+                ranked = self.policy.rank(
+                    PolicyInput(m, frontiers, robot, self.target.category, list(self._excluded))
+                )
+                self._ranked, self._ranked_step = ranked, self.steps
+                cur = [r for r in ranked if math.dist(r.frontier.goal_xy_m, g.xy_m) <= 0.6]
+                margin = float(getattr(self.policy, "switch_margin", 0.1))
+                if ranked and (not cur or ranked[0].score > cur[0].score + margin):
+                    self._set_goal(NavGoal("frontier", ranked[0].frontier.goal_xy_m, c.frontier_tolerance_m))
+                elif cur:
+                    self._set_goal(NavGoal("frontier", cur[0].frontier.goal_xy_m, c.frontier_tolerance_m))
+        for _ in range(c.max_frontier_tries):
+            if need:
+                self._ranked = self.policy.rank(
+                    PolicyInput(m, frontiers, robot, self.target.category, list(self._excluded))
+                )
+                self._ranked_step = self.steps
+                if not self._ranked and self._excluded and self._exclusion_resets < c.max_exclusion_resets:
+                    # everything left was abandoned once; the map has changed since, so try them again
+                    self._exclusion_resets += 1
+                    self._excluded.clear()
+                    continue
+                if not self._ranked:
+                    self.goal = None
+                    info.reason = (
+                        "no reachable frontier left" if frontiers else "the whole reachable map is explored"
+                    )
+                    return None
+                best = self._ranked[0].frontier
+                self._set_goal(NavGoal("frontier", best.goal_xy_m, c.frontier_tolerance_m))
+            act = self._follow_goal(pose, info)
+            if act is not None:
+                return act
+            assert self.goal is not None
+            self._abandon(self.goal.xy_m, "unreachable" if not self._plan_ok else "reached")
+            need = True
+        info.reason = "frontiers unreachable this step"
+        return Action.ROTATE_LEFT
+
+    def _still_frontier(self, xy_m: tuple[float, float], radius_m: float = 0.3) -> bool:
+        m = self.map
+        assert m is not None
+        i, j = m.world_to_cell(*xy_m)
+        k = int(math.ceil(radius_m / m.res_m))
+        sub = self.frontiers.mask[max(0, i - k) : i + k + 1, max(0, j - k) : j + k + 1]
+        return bool(sub.any())
+
+    def _abandon(self, xy_m: tuple[float, float], why: str) -> None:
+        log.debug("abandoning goal at (%.2f, %.2f): %s", xy_m[0], xy_m[1], why)
+        self._excluded.append(xy_m)
+        self.goal = None
+        self._failed_moves = 0
+        self._recent.clear()
+
+    # -- planning and stepping ------------------------------------------------------------------------------
+    _plan_ok = True
+
+    def _needs_replan(self, pose: Pose2D) -> bool:
+        c = self.config
+        m = self.map
+        assert m is not None
+        if self.path.shape[0] == 0 or self.steps - self._path_step >= c.replan_every_steps:
+            return True
+        if m.shape != self._path_map_shape:
+            return True
+        d = np.hypot(self.path[:, 0] - pose.x_m, self.path[:, 1] - pose.y_m).min()
+        if d > c.path_deviation_m:
+            return True
+        if self._corridor is not None:
+            ii, jj = self._corridor
+            if int(m.obstacle[ii, jj].sum()) > self._corridor_obst:
+                return True
+        return False
+
+    def _plan(self, pose: Pose2D, info: StepInfo) -> None:
+        m = self.map
+        assert m is not None and self.goal is not None
+        c = self.config
+        cm = to_costmap(m, c.costmap, version=m.version, clear_xy_m=(pose.x_m, pose.y_m))
+        res = self.planner.plan(
+            cm, (pose.x_m, pose.y_m), self.goal.xy_m, goal_tolerance_m=self.goal.tolerance_m
+        )
+        self.cost_plans += 1
+        info.replanned = True
+        self._path_step = self.steps
+        self._path_map_shape = m.shape
+        self._plan_ok = bool(res.ok)
+        self._path_planner = res.planner
+        if not res.ok:
+            self.path = np.zeros((0, 2))
+            self._corridor = None
+            info.reason = f"plan failed: {res.reason}"
+            return
+        self.path = res.path_xy_m
+        # the corridor the robot sweeps along the path: new obstacles there trigger a replan
+        pts = _densify(self.path, m.res_m)
+        r = c.costmap.lethal_radius_m
+        offs = np.array([(dx, dy) for dx in (-r, 0.0, r) for dy in (-r, 0.0, r)])
+        allp = (pts[:, None, :] + offs[None, :, :]).reshape(-1, 2)
+        ii, jj = m.grid.world_to_cell(allp[:, 0], allp[:, 1])
+        ok = m.grid.inside(ii, jj)
+        self._corridor = (ii[ok], jj[ok])
+        self._corridor_obst = int(m.obstacle[ii[ok], jj[ok]].sum())
+
+    def _follow_goal(self, pose: Pose2D, info: StepInfo) -> Action | None:
+        """One action along the path to the goal; None when the goal is reached or unreachable."""
+        if self.goal is None:
+            return None
+        self._plan_ok = True
+        if self._path_done(pose):
+            return None
+        if self._needs_replan(pose):
+            self._plan(pose, info)
+            if not self._plan_ok:
+                return None
+        act = follow(self.path, pose, self.config.step)
+        if act is None:
+            # the path is used up but the goal is not within tolerance: plan again once
+            self._plan(pose, info)
+            if not self._plan_ok:
+                return None
+            act = follow(self.path, pose, self.config.step)
+        return act
+
+
+def _densify(path: np.ndarray, step_m: float) -> np.ndarray:
+    if path.shape[0] < 2:
+        return path.reshape(-1, 2)
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        n = max(1, int(math.ceil(math.dist(a, b) / step_m)))
+        t = np.linspace(0.0, 1.0, n + 1)[1:, None]
+        out.append(a + t * (b - a))
+    return np.concatenate(out)
