@@ -1,0 +1,101 @@
+"""``drnav bench``: run an evaluation suite in-process and report SR / SPL.
+
+drnav bench --suite robothor|pasture[:split] --method NAME --episodes N --seed S --workers K --out DIR
+            [--viz N] [--world-priors default|shuffled] [--perception-profile P] [--initiator NAME]
+            [--validator NAME] [--planner NAME] [--method-opt k=v ...] [--width W --height H]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from agent.bench.harness import BenchConfig, ConfigMismatch, run_bench
+from agent.bench.registry import available_methods
+from agent.sim.suites import parse_suite
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--suite", required=True, help="robothor, pasture (all splits) or pasture:SPLIT")
+    parser.add_argument("--method", required=True, help="registered method name (random, oracle, ...)")
+    parser.add_argument("--episodes", type=int, default=20, help="episodes per split (default 20)")
+    parser.add_argument("--seed", type=int, default=0, help="dataset seed (non-negative, default 0)")
+    parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1 = in-process)")
+    parser.add_argument("--out", required=True, help="output directory (created; an existing run resumes)")
+    parser.add_argument("--viz", type=int, default=0, help="write PNGs of the first N episodes of each split")
+    parser.add_argument(
+        "--world-priors",
+        choices=["default", "shuffled"],
+        default="default",
+        help="'shuffled': small objects ignore room type (control world)",
+    )
+    parser.add_argument("--perception-profile", help="passed to the method as options['perception_profile']")
+    parser.add_argument("--initiator", help="passed to the method as options['initiator']")
+    parser.add_argument("--validator", help="passed to the method as options['validator']")
+    parser.add_argument("--planner", help="passed to the method as options['planner']")
+    parser.add_argument(
+        "--method-opt", action="append", default=[], metavar="K=V", help="extra method option"
+    )
+    parser.add_argument(
+        "--width", type=int, help="override the suite's image width (not protocol-conforming)"
+    )
+    parser.add_argument("--height", type=int, help="override the suite's image height")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _fail(msg: str) -> int:
+    sys.stderr.write(f"drnav bench: error: {msg}\n")
+    return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        spec, splits = parse_suite(args.suite)
+    except ValueError as e:
+        return _fail(str(e))
+    methods = available_methods()
+    if args.method not in methods:
+        return _fail(f"unknown method {args.method!r} (choose from {', '.join(methods)})")
+    if args.seed < 0:
+        return _fail(f"--seed must be non-negative, got {args.seed}")
+    if args.episodes < 1:
+        return _fail(f"--episodes must be at least 1, got {args.episodes}")
+    if args.workers < 1:
+        return _fail(f"--workers must be at least 1, got {args.workers}")
+    if args.viz < 0:
+        return _fail(f"--viz must be non-negative, got {args.viz}")
+    for name in ("width", "height"):
+        v = getattr(args, name)
+        if v is not None and not 16 <= v <= 4096:
+            return _fail(f"--{name} must be in 16..4096, got {v}")
+    options: dict[str, str] = {}
+    for key in ("perception_profile", "initiator", "validator", "planner"):
+        if getattr(args, key) is not None:
+            options[key] = getattr(args, key)
+    for kv in args.method_opt:
+        k, sep, v = kv.partition("=")
+        if not sep or not k:
+            return _fail(f"--method-opt expects K=V, got {kv!r}")
+        options[k] = v
+    cfg = BenchConfig(
+        suite=spec.name,
+        splits=splits,
+        method=args.method,
+        episodes=args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+        out_dir=args.out,
+        viz=args.viz,
+        world_priors=args.world_priors,
+        options=options,
+        width=args.width,
+        height=args.height,
+    )
+    try:
+        summary = run_bench(cfg, progress=not args.no_progress)
+    except (OSError, ConfigMismatch) as e:
+        return _fail(f"output directory {args.out!r}: {e}" if isinstance(e, OSError) else str(e))
+    print(summary["table"])
+    if summary["errors"]:
+        print(f"{summary['errors']} episode(s) failed with errors; see {args.out}/episodes.jsonl")
+    return 0
