@@ -74,8 +74,8 @@ def test_fuzzed_payloads_on_every_topic_leave_the_subscriber_alive_and_counting(
                 agent.publish("sim-0", m)
             assert wait_until(lambda: len(got) == len(good), 5.0)
         stats = server.stats
-    assert [type(m) for m in got] == [type(m) for m in good]
-    assert all(same_content(a, b) for a, b in zip(got, good, strict=True))
+    by_type = {type(m): m for m in got}  # order across keys is not guaranteed (priorities differ)
+    assert len(by_type) == len(good) and all(same_content(by_type[type(m)], m) for m in good)
     assert stats.dropped_decode == total_bad and stats.delivered == len(good)
     assert stats.decode_reasons == {**sent_bad, "bad_key": 2}
     for topic in keys.TOPICS:
