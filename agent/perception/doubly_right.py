@@ -103,7 +103,9 @@ class DoublyRight:
         out.initiator_ms += _last_ms(self.initiator)
         if locate is not None:
             dets = [
-                dataclasses.replace(d, world_xy_m=locate(image, d)) if d.world_xy_m is None else d
+                dataclasses.replace(d, world_xy_m=locate(image, d))
+                if d.world_xy_m is None and d.kind != "room"
+                else d
                 for d in dets
             ]
         return dets

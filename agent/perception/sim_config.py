@@ -19,30 +19,33 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-# Look-alike groups: a member is mistaken for another member of its group.
-LOOKALIKE_GROUPS: tuple[frozenset[str], ...] = (
-    frozenset({"Mug", "Cup", "Bowl"}),
-    frozenset({"Vase", "Bottle", "SprayBottle"}),
-    frozenset({"Laptop", "Book"}),
-    frozenset({"Television", "Picture", "Painting"}),
-    frozenset({"AlarmClock", "Clock"}),
-    frozenset({"Sofa", "ArmChair"}),
-    frozenset({"Apple", "Tomato"}),
-    frozenset({"BaseballBat", "Broom"}),
-    frozenset({"BasketBall", "Ball"}),
-    frozenset({"Pillow", "Cushion"}),
-    frozenset({"GarbageCan", "Bucket"}),
-    frozenset({"HousePlant", "Plant"}),
-    frozenset({"Cellphone", "RemoteControl"}),
-)
+# Look-alikes: category -> categories a GLIP-class detector mistakes it for (symmetric, see ``lookalikes``).
+# Shape and context, not name: cup-like vessels, bottle-like containers, flat dark rectangles, round fruit/balls.
+LOOKALIKE_TABLE: dict[str, tuple[str, ...]] = {
+    "Mug": ("Cup", "Bowl", "Vase"),
+    "Cup": ("Bowl",),
+    "Bowl": ("Plate", "Pot"),
+    "Vase": ("Bottle", "Candle", "SprayBottle"),
+    "SprayBottle": ("Bottle", "SoapBottle"),
+    "Laptop": ("Book", "Newspaper", "Television"),
+    "Television": ("Picture", "Painting"),
+    "Picture": ("Painting",),
+    "AlarmClock": ("Clock", "CellPhone", "TissueBox"),
+    "Apple": ("Tomato", "BasketBall"),
+    "BasketBall": ("Ball", "Pillow"),
+    "HousePlant": ("Plant", "Statue", "Vase"),
+    "GarbageCan": ("Bucket", "Box", "Pot"),
+    "BaseballBat": ("Broom", "Bread", "RemoteControl"),
+    "CellPhone": ("RemoteControl",),
+    "Sofa": ("ArmChair",),
+    "Pillow": ("Cushion",),
+}
 
 
 def lookalikes(category: str) -> frozenset[str]:
-    """Categories that ``category`` is confused with (excluding itself)."""
-    out: set[str] = set()
-    for group in LOOKALIKE_GROUPS:
-        if category in group:
-            out |= group
+    """Categories that ``category`` is confused with, either way round (excluding itself)."""
+    out = set(LOOKALIKE_TABLE.get(category, ()))
+    out |= {k for k, v in LOOKALIKE_TABLE.items() if category in v}
     out.discard(category)
     return frozenset(out)
 

@@ -72,7 +72,7 @@ class Detection:
     """Pixel box (x0, y0, x1, y1), clipped to the image."""
     kind: DetectionKind
     """``target`` (the goal category), ``object`` (another prompted category) or ``room``."""
-    mask: np.ndarray | None = None
+    mask: np.ndarray | None = field(default=None, repr=False)
     """Optional bool (H, W) mask of the detected pixels."""
     world_xy_m: tuple[float, float] | None = None
     """Map-frame position of the box centre from depth and camera pose, when the caller could compute it."""
@@ -106,7 +106,7 @@ class Verdict:
     """The proposal reviewed, None for a frame-level review."""
     reason: str
     """Human-readable why, for the operator."""
-    crop_jpeg: bytes | None = None
+    crop_jpeg: bytes | None = field(default=None, repr=False)
     """JPEG of what the validator was shown (crop or highlighted frame)."""
     latency_ms: float = 0.0
     """Wall time of this review, milliseconds."""

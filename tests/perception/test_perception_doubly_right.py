@@ -42,7 +42,9 @@ def test_agree_confirms_a_true_target() -> None:
     assert _decode(v.crop_jpeg).shape[0] > 30  # the crop around the 40-row box, with margin
     assert [d.label for d in step.detections if d.kind == "room"] == ["Kitchen"]
     # located from depth: 1 m ahead of the camera at the origin, facing +x
-    assert step.confirmed.world_xy_m is not None and step.confirmed.world_xy_m[0] == pytest.approx(1.0, abs=0.05)
+    assert step.confirmed.world_xy_m is not None and step.confirmed.world_xy_m[0] == pytest.approx(
+        1.0, abs=0.05
+    )
 
 
 def test_vetoed_false_positive_is_rejected_and_not_confirmed() -> None:

@@ -3,7 +3,7 @@
 from agent.perception.sim.initiator import OracleInitiator, SimInitiator
 from agent.perception.sim.validator import NoneValidator, SimValidator
 from agent.perception.sim_config import (
-    LOOKALIKE_GROUPS,
+    LOOKALIKE_TABLE,
     PROFILES,
     NoneValidatorConfig,
     OracleInitiatorConfig,
@@ -15,7 +15,7 @@ from agent.perception.sim_config import (
 )
 
 __all__ = [
-    "LOOKALIKE_GROUPS",
+    "LOOKALIKE_TABLE",
     "PROFILES",
     "NoneValidator",
     "NoneValidatorConfig",
