@@ -1,7 +1,7 @@
 """Target candidates tracked across frames, so that reassessment of each one is bounded.
 
 A candidate is matched by label plus either its map-frame position (when the detection has
-``world_xy_m``, within ``radius_m``) or its pixel box (IoU, only across nearby steps, since boxes move with
+``world_xyz_m``, within ``radius_m`` in the plane) or its pixel box (IoU, only across nearby steps, since boxes move with
 the camera). Locating a box needs only the camera: depth, intrinsics and the pose sensor.
 """
 
@@ -56,8 +56,8 @@ class CandidateTracker:
         for c in self._cands:
             if c.label != det.label:
                 continue
-            if det.world_xy_m is not None and c.world_xy_m is not None:
-                d = math.dist(det.world_xy_m, c.world_xy_m)
+            if det.world_xyz_m is not None and c.world_xy_m is not None:
+                d = math.dist(det.world_xyz_m[:2], c.world_xy_m)
                 if d <= self.radius_m and d < best_d:
                     best, best_d = c, d
             elif abs(step - c.last_step) <= self.iou_max_gap_steps:
@@ -65,18 +65,21 @@ class CandidateTracker:
                 if iou >= self.iou_min and (1.0 - iou) < best_d:
                     best, best_d = c, 1.0 - iou
         if best is None:
-            best = Candidate(len(self._cands), det.label, det.box_xyxy, det.world_xy_m, step)
+            xy = (det.world_xyz_m[0], det.world_xyz_m[1]) if det.world_xyz_m is not None else None
+            best = Candidate(len(self._cands), det.label, det.box_xyxy, xy, step)
             self._cands.append(best)
         else:
             best.box_xyxy = det.box_xyxy
             best.last_step = step
-            if det.world_xy_m is not None:
-                best.world_xy_m = det.world_xy_m
+            if det.world_xyz_m is not None:
+                best.world_xy_m = (det.world_xyz_m[0], det.world_xyz_m[1])
         return best
 
 
-def locate_in_frame(frame: Any, det: Detection, min_depth_m: float = 0.05) -> tuple[float, float] | None:
-    """Map-frame (x, y) of the detection from the median depth of its mask (else its central box region).
+def locate_in_frame(
+    frame: Any, det: Detection, min_depth_m: float = 0.05
+) -> tuple[float, float, float] | None:
+    """Map-frame (x, y, z) of the detection from the median depth of its mask (else its central box region).
 
     Uses only ``depth_m``, ``intrinsics`` and ``camera``; None when the image carries no depth or no
     valid depth falls in the region.
@@ -103,4 +106,4 @@ def locate_in_frame(frame: Any, det: Detection, min_depth_m: float = 0.05) -> tu
     v = float(np.median(vs[ok])) + 0.5
     p_opt = np.array([(u - k.cx) / k.fx * zm, (v - k.cy) / k.fy * zm, zm])
     p_map = frame.camera.R_map_optical() @ p_opt + frame.camera.t_map_optical()
-    return float(p_map[0]), float(p_map[1])
+    return float(p_map[0]), float(p_map[1]), float(p_map[2])

@@ -40,7 +40,7 @@ from agent.perception.views import zoomed_views
 
 log = logging.getLogger(__name__)
 
-Locator = Callable[[Any, Detection], "tuple[float, float] | None"]
+Locator = Callable[[Any, Detection], "tuple[float, float, float] | None"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,7 +63,7 @@ class DoublyRightConfig:
     candidate_iou: float = 0.3
     """Without positions, box IoU at which proposals on adjacent steps are the same candidate."""
     locate: bool = True
-    """Fill ``Detection.world_xy_m`` from depth and the camera pose when the image is a Frame."""
+    """Fill ``Detection.world_xyz_m`` from depth and the camera pose when the image is a Frame."""
 
     def __post_init__(self) -> None:
         if self.max_reviews_per_candidate < 1 or self.max_reviews_per_frame < 1:
@@ -103,8 +103,8 @@ class DoublyRight:
         out.initiator_ms += _last_ms(self.initiator)
         if locate is not None:
             dets = [
-                dataclasses.replace(d, world_xy_m=locate(image, d))
-                if d.world_xy_m is None and d.kind != "room"
+                dataclasses.replace(d, world_xyz_m=locate(image, d))
+                if d.world_xyz_m is None and d.kind != "room"
                 else d
                 for d in dets
             ]
@@ -154,7 +154,7 @@ class DoublyRight:
         return reasons
 
     def process(self, image: Any, prompts: Prompts, *, locate: Locator | None = None) -> PerceptionStep:
-        """Run one frame. ``locate(image, det)`` may give a detection's map (x, y) for candidate tracking;
+        """Run one frame. ``locate(image, det)`` may give a detection's map (x, y, z) for candidate tracking;
         by default it is computed from the Frame's depth and camera pose when ``config.locate``."""
         cfg = self.config
         if locate is None and cfg.locate and hasattr(image, "depth_m"):
@@ -222,7 +222,7 @@ class DoublyRight:
                 if d.kind == "target":
                     full = view.to_full(d)
                     if locate is not None:
-                        full = dataclasses.replace(full, world_xy_m=locate(image, full))
+                        full = dataclasses.replace(full, world_xyz_m=locate(image, full))
                     found.append(full)
         out.detections.extend(found)
         return self._review_targets(image, prompts, found, step, out) if found else []

@@ -74,8 +74,9 @@ class Detection:
     """``target`` (the goal category), ``object`` (another prompted category) or ``room``."""
     mask: np.ndarray | None = field(default=None, repr=False)
     """Optional bool (H, W) mask of the detected pixels."""
-    world_xy_m: tuple[float, float] | None = None
-    """Map-frame position of the box centre from depth and camera pose, when the caller could compute it."""
+    world_xyz_m: tuple[float, float, float] | None = None
+    """Map-frame position (x, y, z) of the detected surface from depth and the camera pose, metres, when it
+    could be computed (the median over the mask, else over the central half of the box)."""
 
 
 class VerdictKind(enum.Enum):

@@ -42,7 +42,7 @@ def test_agree_confirms_a_true_target() -> None:
     assert _decode(v.crop_jpeg).shape[0] > 30  # the crop around the 40-row box, with margin
     assert [d.label for d in step.detections if d.kind == "room"] == ["Kitchen"]
     # located from depth: 1 m ahead of the camera at the origin, facing +x
-    assert step.confirmed.world_xy_m is not None and step.confirmed.world_xy_m[0] == pytest.approx(
+    assert step.confirmed.world_xyz_m is not None and step.confirmed.world_xyz_m[0] == pytest.approx(
         1.0, abs=0.05
     )
 
@@ -161,3 +161,25 @@ def test_config_is_validated() -> None:
         DoublyRightConfig(max_reviews_per_candidate=0)
     with pytest.raises(ValueError):
         DoublyRightConfig(reassess_threshold_factors=(1.5,))
+
+
+def test_candidates_are_tracked_by_map_position_across_viewpoints() -> None:
+    import dataclasses
+
+    from agent.geometry import CameraPose, Pose2D
+
+    # the same Cup seen 2 m ahead from x=0 and 1 m ahead from x=1: one candidate at map (2, 0)
+    far = make_frame([Obj(1, "Cup", (55, 65), (75, 85), depth_m=2.0)])
+    near = dataclasses.replace(
+        make_frame([Obj(1, "Cup", (50, 70), (70, 90), depth_m=1.0)], step=1),
+        camera=CameraPose(1.0, 0.0, 0.0, 0.9, 0.0),
+        pose=Pose2D(1.0, 0.0, 0.0),
+    )
+    init = get_initiator("sim", **{**PERFECT_I, "lookalike_rate": 1.0})
+    dr = DoublyRight(init, get_validator("sim", **PERFECT_V), DoublyRightConfig(max_reviews_per_candidate=2))
+    s1 = dr.process(far, Prompts(MUG))
+    s2 = dr.process(near, Prompts(MUG))
+    assert s1.rejected[0].world_xyz_m[:2] == pytest.approx((2.0, 0.0), abs=0.1)
+    assert s2.rejected[0].world_xyz_m[:2] == pytest.approx((2.0, 0.0), abs=0.1)
+    (cand,) = dr.tracker.candidates
+    assert cand.exhausted and not s2.reassess  # two reviews from two viewpoints used up its budget

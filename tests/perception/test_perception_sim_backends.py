@@ -321,3 +321,26 @@ def test_bad_options_are_rejected_clearly() -> None:
     assert init.config.recall_max == 0.5 and init.config.emit_masks is False
     with pytest.raises(ValueError, match="visual_prompt"):
         get_validator("sim", visual_prompt="circle")
+
+
+def test_sim_backends_on_a_simulator_rendered_frame() -> None:
+    from tests.perception.sim_frames import frame_facing_object
+
+    frame, category = frame_facing_object(3, 160, 120)
+    goal = TargetSpec(category)
+    target_ids = [i for i, m in frame.visible.items() if m.category == category]
+    oracle = get_initiator("oracle").detect(frame, Prompts(goal, rooms=["Kitchen", "DiningRoom", "Bedroom"]))
+    targets = [d for d in oracle if d.kind == "target"]
+    assert len(targets) == len(target_ids) >= 1
+    assert all(d.mask.sum() == sum((frame.instance_ids == i).sum() for i in target_ids) for d in targets[:1])
+    floor_room = next(m.room_type for m in frame.visible.values() if m.category == "Floor")
+    assert [d.label for d in oracle if d.kind == "room"] == [floor_room]
+    init, val = get_initiator("sim", seed=5), get_validator("sim", seed=5)
+    hits = 0
+    for k in range(200):
+        f = at_step(frame, k)
+        dets = [d for d in init.detect(f, Prompts(goal)) if d.kind == "target"]
+        hits += bool(dets)
+        if dets:
+            assert val.review(f, goal, dets).kind in (VerdictKind.AGREE, VerdictKind.DISAGREE)
+    assert 0 < hits < 200
