@@ -62,6 +62,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--goal-tolerance", type=_nonneg, default=0.0, metavar="M", help="goal tolerance, m")
     parser.add_argument("--no-unknown", action="store_true", help="do not let the path enter unknown cells")
+    parser.add_argument(
+        "--block-inscribed", action="store_true", help="treat inscribed cells (253) as blocked, as NavFn does"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--png", metavar="OUT.png", help="draw map, skeleton, path, start and goal")
 
@@ -82,7 +85,9 @@ def run(args: argparse.Namespace) -> int:
         costmap = Costmap.from_occupancy(occ, args.robot_radius, args.inflation, args.cost_scaling)
     except ValueError as e:
         return _error(str(e))
-    planner = get_planner(args.planner, allow_unknown=not args.no_unknown)
+    planner = get_planner(
+        args.planner, allow_unknown=not args.no_unknown, lethal_cost=253 if args.block_inscribed else 254
+    )
     t0 = time.perf_counter()
     res = planner.plan(costmap, args.start, args.goal, goal_tolerance_m=args.goal_tolerance)
     wall_ms = (time.perf_counter() - t0) * 1e3

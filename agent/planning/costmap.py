@@ -154,10 +154,13 @@ class Costmap:
     def in_bounds(self, i: int, j: int) -> bool:
         return 0 <= i < self.cost.shape[0] and 0 <= j < self.cost.shape[1]
 
-    def traversable(self, allow_unknown: bool = True) -> np.ndarray:
-        """Cells a planner may enter: everything but lethal (and unknown unless ``allow_unknown``)."""
+    def traversable(self, allow_unknown: bool = True, lethal_cost: int = LETHAL) -> np.ndarray:
+        """Cells a planner may enter: known cells cheaper than ``lethal_cost`` (254: every non-lethal cell;
+        253: also keep out of the inscribed zone, as Nav2's NavFn does), plus unknown if ``allow_unknown``."""
+        if not 1 <= lethal_cost <= LETHAL:
+            raise ValueError(f"lethal_cost must be in 1..254, got {lethal_cost}")
         c = self.cost
-        t = c != LETHAL
-        if not allow_unknown:
-            t &= c != NO_INFORMATION
+        t = c < lethal_cost
+        if allow_unknown:
+            t |= c == NO_INFORMATION
         return t

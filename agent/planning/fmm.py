@@ -34,6 +34,9 @@ _STEPS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 class FMMConfig:
     allow_unknown: bool = True
     """Let paths enter unknown (255) cells."""
+    lethal_cost: int = 254
+    """Known cells at or above this cost are blocked: 254 = only lethal (the default, every non-lethal cell is
+    traversable), 253 = also the inscribed zone, where a circular robot's footprint touches an obstacle."""
     unknown_speed: float = 0.25
     """Relative speed in unknown cells (1 = as cheap as free space)."""
     smooth: bool = True
@@ -114,12 +117,12 @@ class FMMPlanner:
         self._fields: VersionCache[GoalField] = VersionCache(self.config.cache_size)
 
     def goal_field(self, costmap: Costmap, q: Query) -> tuple[GoalField, bool]:
-        md, _ = self._maps.get_or_build(costmap, self.config.allow_unknown, lambda: self._build_md(costmap))
-        key = (q.component, q.goal_cells.tobytes(), self.config.allow_unknown)
+        md, _ = self._maps.get_or_build(costmap, None, lambda: self._build_md(costmap))
+        key = (q.component, q.goal_cells.tobytes())
         return self._fields.get_or_build(costmap, key, lambda: _goal_field(md, costmap, q, self.config))
 
     def _build_md(self, costmap: Costmap) -> MapData:
-        return build_map_data(costmap, self.config.allow_unknown)
+        return build_map_data(costmap, self.config.allow_unknown, self.config.lethal_cost)
 
     def plan(
         self,
@@ -129,9 +132,7 @@ class FMMPlanner:
         goal_tolerance_m: float = 0.0,
     ) -> PlanResult:
         t0 = time.perf_counter()
-        md, cold_map = self._maps.get_or_build(
-            costmap, self.config.allow_unknown, lambda: self._build_md(costmap)
-        )
+        md, cold_map = self._maps.get_or_build(costmap, None, lambda: self._build_md(costmap))
         q = prepare(costmap, md, start_xy_m, goal_xy_m, goal_tolerance_m, self.name, t0)
         if isinstance(q, PlanResult):
             return q

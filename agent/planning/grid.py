@@ -25,6 +25,9 @@ from agent.planning.result import PlanResult, PlanStatus
 class GridConfig:
     allow_unknown: bool = True
     """Let paths enter unknown (255) cells."""
+    lethal_cost: int = 254
+    """Known cells at or above this cost are blocked: 254 = only lethal (the default, every non-lethal cell is
+    traversable), 253 = also the inscribed zone, where a circular robot's footprint touches an obstacle."""
     cost_weight: float = 2.0
     """Penalty per unit of Nav2 cost: 1 + cost_weight * cost / 252."""
     unknown_cost: int = 253
@@ -72,11 +75,12 @@ class GridPlanner:
     ) -> PlanResult:
         t0 = time.perf_counter()
         au = self.config.allow_unknown
-        md, cold_map = self._maps.get_or_build(costmap, au, lambda: build_map_data(costmap, au))
+        lc = self.config.lethal_cost
+        md, cold_map = self._maps.get_or_build(costmap, None, lambda: build_map_data(costmap, au, lc))
         q = prepare(costmap, md, start_xy_m, goal_xy_m, goal_tolerance_m, self.name, t0)
         if isinstance(q, PlanResult):
             return q
-        key = (q.component, q.goal_cells.tobytes(), au)
+        key = (q.component, q.goal_cells.tobytes())
         field, cold = self._fields.get_or_build(
             costmap, key, lambda: self._build_field(costmap, md, q.component, q.goal_cells)
         )

@@ -99,39 +99,90 @@ def endpoint_cell(costmap_shape: tuple[int, int], uv: np.ndarray) -> tuple[int, 
     return None
 
 
-def string_pull(trav: np.ndarray, pts_uv: np.ndarray, max_skip: int = 256) -> np.ndarray:
+def segments_clear(trav: np.ndarray, p0_uv: np.ndarray, p1_uv: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`line_of_sight` for M segments (M, 2) -> (M,) bool, with the same exact rules.
+
+    Every segment is split at its grid-line crossings strictly inside (0, 1); each piece's midpoint names a
+    crossed cell; pieces of zero length (a crossing exactly through a grid corner) are skipped, and the
+    diagonal step they leave must pass the corner rule."""
+    p0 = np.asarray(p0_uv, dtype=np.float64).reshape(-1, 2)
+    p1 = np.asarray(p1_uv, dtype=np.float64).reshape(-1, 2)
+    m = len(p0)
+    if m == 0:
+        return np.zeros(0, dtype=bool)
+    d = p1 - p0
+    lo = np.floor(np.minimum(p0, p1)) + 1.0
+    hi = np.ceil(np.maximum(p0, p1)) - 1.0
+    counts = np.maximum(hi - lo + 1.0, 0.0).astype(np.int64)  # grid lines strictly between, per axis
+    ts = [np.zeros((m, 1)), np.ones((m, 1))]
+    for ax in (0, 1):
+        k = int(counts[:, ax].max())
+        if k == 0:
+            continue
+        lines = lo[:, ax : ax + 1] + np.arange(k)[None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (lines - p0[:, ax : ax + 1]) / d[:, ax : ax + 1]
+        t[np.arange(k)[None, :] >= counts[:, ax : ax + 1]] = np.nan
+        ts.append(t)
+    t_all = np.sort(np.concatenate(ts, axis=1), axis=1)  # NaN padding sorts last
+    valid = t_all[:, 1:] > t_all[:, :-1]
+    tm = 0.5 * (t_all[:, 1:] + t_all[:, :-1])
+    tm = np.where(valid, tm, 0.0)
+    ci = np.floor(p0[:, 1:2] + tm * d[:, 1:2]).astype(np.int64)
+    cj = np.floor(p0[:, 0:1] + tm * d[:, 0:1]).astype(np.int64)
+    # forward-fill skipped pieces with the previous real cell (piece 0 is always real)
+    idx = np.where(valid, np.arange(valid.shape[1])[None, :], 0)
+    idx = np.maximum.accumulate(idx, axis=1)
+    rows = np.arange(m)[:, None]
+    ci, cj = ci[rows, idx], cj[rows, idx]
+    h, w = trav.shape
+    inb = (ci >= 0) & (ci < h) & (cj >= 0) & (cj < w)
+    ok = inb.all(axis=1)
+    cic, cjc = np.clip(ci, 0, h - 1), np.clip(cj, 0, w - 1)
+    ok &= trav[cic, cjc].all(axis=1)
+    di, dj = np.diff(cic, axis=1), np.diff(cjc, axis=1)
+    diag = (di != 0) & (dj != 0)
+    if diag.any():
+        pi, pj = cic[:, :-1], cjc[:, :-1]
+        corner = trav[np.clip(pi + di, 0, h - 1), pj] | trav[pi, np.clip(pj + dj, 0, w - 1)]
+        ok &= ~(diag & ~corner).any(axis=1)
+    return ok
+
+
+def string_pull(trav: np.ndarray, pts_uv: np.ndarray, max_skip: int = 64) -> np.ndarray:
     """Drop intermediate points of a connected polyline wherever a straight segment stays traversable.
 
-    Greedy: from each kept point, jump to the farthest later point (at most ``max_skip`` ahead) that it sees,
-    found by doubling then bisection, so a path of N points costs O(N/jump * log(max_skip)) line checks."""
+    Greedy: from each kept point, jump to the farthest of the next ``max_skip`` points it sees (one vectorised
+    check per jump)."""
     n = len(pts_uv)
     if n <= 2:
         return pts_uv
     keep = [0]
     a = 0
     while a < n - 1:
-        lo = a + 1  # always visible: consecutive points are connected
-        step = 1
-        hi = None
-        while True:
-            cand = min(a + step * 2, n - 1, a + max_skip)
-            if cand <= lo:
-                break
-            if line_of_sight(trav, pts_uv[a], pts_uv[cand]):
-                lo = cand
-                if cand == n - 1 or cand == a + max_skip:
-                    break
-                step *= 2
-            else:
-                hi = cand
-                break
-        if hi is not None:
-            while hi - lo > 1:
-                mid = (lo + hi) // 2
-                if line_of_sight(trav, pts_uv[a], pts_uv[mid]):
-                    lo = mid
-                else:
-                    hi = mid
-        keep.append(lo)
-        a = lo
+        cand = np.arange(a + 2, min(n, a + max_skip + 1))
+        nxt = a + 1  # always visible: consecutive points are connected
+        if len(cand):
+            vis = segments_clear(trav, np.repeat(pts_uv[a : a + 1], len(cand), axis=0), pts_uv[cand])
+            if vis.any():
+                nxt = int(cand[np.flatnonzero(vis)[-1]])
+        keep.append(nxt)
+        a = nxt
+    return pts_uv[keep]
+
+
+def smooth_chain(trav: np.ndarray, pts_uv: np.ndarray, stride: int) -> np.ndarray:
+    """Keep every ``stride``-th point of a connected chain where the shortcut between them is clear.
+
+    Unlike :func:`string_pull` this stays within ``stride`` points of the chain, so a skeleton path keeps its
+    clearance while losing its 8-connected staircase. One vectorised check for the whole chain."""
+    n = len(pts_uv)
+    if stride <= 1 or n <= 2:
+        return pts_uv
+    anchors = np.unique(np.append(np.arange(0, n, stride), n - 1))
+    clear = segments_clear(trav, pts_uv[anchors[:-1]], pts_uv[anchors[1:]])
+    keep = np.zeros(n, dtype=bool)
+    keep[anchors] = True
+    for k in np.flatnonzero(~clear):  # blocked shortcuts keep their original points
+        keep[anchors[k] : anchors[k + 1]] = True
     return pts_uv[keep]

@@ -2,7 +2,8 @@
 
 Construction (per query):
 
-1. traversable = every non-lethal cell (unknown too, at a high cost, unless ``allow_unknown=False``),
+1. traversable = every non-lethal cell (unknown too, at a high cost, unless ``allow_unknown=False``;
+   ``lethal_cost=253`` also blocks the inscribed zone, like the plugin's "free, costed and unknown"),
    restricted to the 4-connected component of the robot's cell;
 2. that component is thinned to its skeleton (Zhang's method, ``skimage.morphology.skeletonize``, which measured
    fastest here; see docs/planners.md);
@@ -22,15 +23,24 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import sparse
 from scipy.sparse import csgraph
+from skimage.graph import MCP_Geometric
 from skimage.morphology import skeletonize
 
 from agent.planning.cache import VersionCache
 from agent.planning.costmap import Costmap
-from agent.planning.grid_ops import cell_penalty, line_of_sight, neighbour_offsets, string_pull
+from agent.planning.grid_ops import (
+    cell_penalty,
+    line_of_sight,
+    neighbour_offsets,
+    segments_clear,
+    smooth_chain,
+    string_pull,
+)
 from agent.planning.query import MapData, build_map_data, elapsed_ms, prepare
 from agent.planning.result import PlanResult, PlanStatus
 
@@ -39,6 +49,9 @@ from agent.planning.result import PlanResult, PlanStatus
 class MedialAxisConfig:
     allow_unknown: bool = True
     """Let the traversable set (and so the skeleton) include unknown (255) cells."""
+    lethal_cost: int = 254
+    """Known cells at or above this cost are blocked: 254 = only lethal (the default, every non-lethal cell is
+    traversable), 253 = also the inscribed zone, where a circular robot's footprint touches an obstacle."""
     unknown_cost: int = 253
     """Cost an unknown cell counts as in the skeleton edge weights (Nav2 scale 0..253)."""
     cost_weight: float = 1.0
@@ -46,8 +59,8 @@ class MedialAxisConfig:
     straight_line_m: float = 2.0
     """Use the straight line when start and goal are closer than this and see each other."""
     smooth_window_cells: int = 6
-    """Straighten the skeleton staircase with line-of-sight jumps of at most this many skeleton cells
-    (0 = keep every skeleton cell). Small windows keep the path on the medial axis."""
+    """Straighten the skeleton staircase by keeping every n-th skeleton cell where the shortcut is clear
+    (0 or 1 = keep every cell). Small strides keep the path on the medial axis."""
     max_entry_candidates: int = 4096
     """Nearest skeleton cells tried for p_entry / p_exit before giving up."""
     cache_size: int = 4
@@ -71,17 +84,18 @@ class SkeletonGraph:
     skeleton_ms: float
     """Time spent in skeletonize alone, for the benchmark."""
 
+    @cached_property
+    def node_uv(self) -> np.ndarray:
+        """(n, 2) grid coordinates (u, v) of the node centres."""
+        return np.column_stack([self.node_u, self.node_v])
 
-def _pairs(shape: tuple[int, int], di: int, dj: int) -> tuple[tuple[slice, slice], tuple[slice, slice]]:
-    """Slices selecting cells a and their neighbours b = a + (di, dj), both inside the crop."""
-    h, w = shape
-    ra = slice(0, h - di)
-    rb = slice(di, h)
-    if dj >= 0:
-        ca, cb = slice(0, w - dj), slice(dj, w)
-    else:
-        ca, cb = slice(-dj, w), slice(0, w + dj)
-    return (ra, ca), (rb, cb)
+    @cached_property
+    def node_u(self) -> np.ndarray:
+        return self.node_ij[:, 1] + 0.5
+
+    @cached_property
+    def node_v(self) -> np.ndarray:
+        return self.node_ij[:, 0] + 0.5
 
 
 def build_skeleton_graph(
@@ -94,57 +108,104 @@ def build_skeleton_graph(
     skel = skeletonize(comp)
     skel_ms = elapsed_ms(t0)
     skel &= comp
-    nodes = np.flatnonzero(skel)
-    n = len(nodes)
-    idx = np.full(skel.shape, -1, dtype=np.int64)
-    idx.flat[nodes] = np.arange(n)
-    pen = cell_penalty(costmap.cost[box], cfg.cost_weight, cfg.unknown_cost)
+    h, w = skel.shape
+    # one cell of padding lets neighbours be found by flat-index offsets, touching only skeleton cells
+    wp = w + 2
+    skel_p = np.zeros((h + 2, w + 2), dtype=bool)
+    skel_p[1:-1, 1:-1] = skel
+    comp_p = np.zeros((h + 2, w + 2), dtype=bool)
+    comp_p[1:-1, 1:-1] = comp
+    nodes_p = np.flatnonzero(skel_p)
+    n = len(nodes_p)
+    idx_p = np.full(skel_p.size, -1, dtype=np.int64)
+    idx_p[nodes_p] = np.arange(n)
+    ii, jj = np.divmod(nodes_p, wp)
+    ii -= 1
+    jj -= 1
+    node_cost = costmap.cost[box][ii, jj]
+    pen = cell_penalty(node_cost, cfg.cost_weight, cfg.unknown_cost)
+    comp_flat = comp_p.ravel()
     rows, cols, wts = [], [], []
     for di, dj, step in neighbour_offsets():
-        sa, sb = _pairs(skel.shape, di, dj)
-        both = skel[sa] & skel[sb]
+        nb = idx_p[nodes_p + di * wp + dj]
+        has = nb >= 0
         if di and dj:  # no corner cutting: one of the two edge-adjacent cells must be traversable
-            ca = (slice(sa[0].start + di, sa[0].stop + di), sa[1])
-            cb = (sa[0], slice(sa[1].start + dj, sa[1].stop + dj))
-            both &= comp[ca] | comp[cb]
-        rows.append(idx[sa][both])
-        cols.append(idx[sb][both])
-        wts.append(step * costmap.res_m * 0.5 * (pen[sa][both] + pen[sb][both]))
+            has &= comp_flat[nodes_p + di * wp] | comp_flat[nodes_p + dj]
+        a = np.flatnonzero(has)
+        b = nb[has]
+        rows.append(a)
+        cols.append(b)
+        wts.append(step * costmap.res_m * 0.5 * (pen[a] + pen[b]))
     r = np.concatenate(rows)
     c = np.concatenate(cols)
     wv = np.concatenate(wts)
-    graph = sparse.csr_matrix((wv, (r, c)), shape=(n, n))
+    # both directions stored, so queries run csgraph with directed=True and skip its symmetrising copy
+    graph = sparse.csr_matrix(
+        (np.concatenate([wv, wv]), (np.concatenate([r, c]), np.concatenate([c, r]))), (n, n)
+    )
     if n:
-        _, node_comp = csgraph.connected_components(graph, directed=False)
+        _, node_comp = csgraph.connected_components(graph, directed=True, connection="weak")
     else:
         node_comp = np.zeros(0, dtype=np.int32)
-    ii, jj = np.divmod(nodes, skel.shape[1])
     node_ij = np.column_stack([ii + box[0].start, jj + box[1].start]).astype(np.int64)
     return SkeletonGraph(box, skel, node_ij, graph, node_comp.astype(np.int32), skel_ms)
 
 
 def _nearest_visible(
-    trav: np.ndarray, node_ij: np.ndarray, allowed: np.ndarray | None, p_uv: np.ndarray, max_candidates: int
+    trav: np.ndarray, sg: SkeletonGraph, allowed: np.ndarray | None, p_uv: np.ndarray, max_candidates: int
 ) -> int:
-    """Index of the node nearest ``p_uv`` with a clear straight line to it, or -1."""
-    cand = np.flatnonzero(allowed) if allowed is not None else np.arange(len(node_ij))
-    if len(cand) == 0:
+    """Index of the skeleton node nearest ``p_uv`` with a clear straight line to it, or -1."""
+    d2 = (sg.node_u - p_uv[0]) ** 2 + (sg.node_v - p_uv[1]) ** 2
+    n_ok = len(d2)
+    if allowed is not None:
+        d2 = np.where(allowed, d2, np.inf)
+        n_ok = int(allowed.sum())
+    if n_ok == 0:
         return -1
-    centres = node_ij[cand][:, ::-1] + 0.5  # (u, v)
-    d2 = np.sum((centres - p_uv) ** 2, axis=1)
+    centres = sg.node_uv
+    cand = np.arange(len(d2))
+    limit = min(n_ok, max_candidates)
     limit = min(len(cand), max_candidates)
-    # the nearest few usually see the point: partial sort first, full sort only when they all fail
-    first = min(limit, 32)
-    order = np.argpartition(d2, first - 1)[:first] if first < len(d2) else np.arange(len(d2))
-    order = order[np.argsort(d2[order], kind="stable")]
-    for m in order:
-        if line_of_sight(trav, p_uv, centres[m]):
-            return int(cand[m])
-    if limit > first:
-        for m in np.argsort(d2, kind="stable")[first:limit]:
-            if line_of_sight(trav, p_uv, centres[m]):
-                return int(cand[m])
+    # widen a partial sort (32, 256, 2048, ...) instead of sorting every node: the nearest few usually see it
+    done = 0
+    k = min(limit, 32)
+    while done < limit:
+        part = np.argpartition(d2, k - 1)[:k] if k < len(d2) else np.arange(len(d2))
+        part = part[np.argsort(d2[part], kind="stable")][done:k]
+        vis = segments_clear(trav, np.repeat(p_uv[None, :], len(part), axis=0), centres[part])
+        if vis.any():
+            return int(cand[part[np.argmax(vis)]])
+        done = k
+        k = min(limit, k * 8)
     return -1
+
+
+def _grid_link(
+    md: MapData, sg: SkeletonGraph, component: int, p_uv: np.ndarray, allowed: np.ndarray | None
+) -> tuple[int, np.ndarray]:
+    """Fallback when no skeleton cell is in line of sight (a start tucked into a corner pocket): the
+    shortest 4-connected path through the component to the nearest allowed skeleton cell, pulled straight.
+
+    Returns ``(node, polyline)`` with the polyline (K, 2) in grid units from ``p_uv`` to the node's centre,
+    or ``(-1, empty)``."""
+    box = sg.box
+    comp = md.labels[box] == component
+    costs = np.where(comp, 1.0, np.inf)
+    mcp = MCP_Geometric(costs, fully_connected=False)  # 4-connected: no corner cutting
+    pi, pj = int(np.floor(p_uv[1])) - box[0].start, int(np.floor(p_uv[0])) - box[1].start
+    nodes = np.arange(len(sg.node_ij)) if allowed is None else np.flatnonzero(allowed)
+    if len(nodes) == 0:
+        return -1, np.zeros((0, 2))
+    local = sg.node_ij[nodes] - [box[0].start, box[1].start]
+    cum, _ = mcp.find_costs([(pi, pj)], ends=[tuple(x) for x in local], find_all_ends=False)
+    reach = cum[local[:, 0], local[:, 1]]
+    if not np.isfinite(reach).any():
+        return -1, np.zeros((0, 2))
+    k = int(np.argmin(reach))
+    cells = np.asarray(mcp.traceback(tuple(local[k])), dtype=np.float64)
+    uv = np.column_stack([cells[:, 1] + box[1].start + 0.5, cells[:, 0] + box[0].start + 0.5])
+    uv = np.concatenate([p_uv[None, :], uv])
+    return int(nodes[k]), string_pull(md.trav, uv)
 
 
 class MedialAxisPlanner:
@@ -166,12 +227,14 @@ class MedialAxisPlanner:
 
     def _map_data(self, costmap: Costmap) -> tuple[MapData, bool]:
         return self._maps.get_or_build(
-            costmap, self.config.allow_unknown, lambda: build_map_data(costmap, self.config.allow_unknown)
+            costmap,
+            None,
+            lambda: build_map_data(costmap, self.config.allow_unknown, self.config.lethal_cost),
         )
 
     def skeleton(self, costmap: Costmap, component: int) -> tuple[SkeletonGraph, bool]:
         md, _ = self._map_data(costmap)
-        key = (component, self.config.allow_unknown)
+        key = component
         return self._skels.get_or_build(
             costmap, key, lambda: build_skeleton_graph(costmap, md, component, self.config)
         )
@@ -213,25 +276,32 @@ class MedialAxisPlanner:
             return PlanResult.failure(
                 PlanStatus.NO_SKELETON, "the start's component has no skeleton", elapsed_ms(t0), self.name
             )
-        entry = _nearest_visible(md.trav, sg.node_ij, None, q.start_uv, cfg.max_entry_candidates)
+        head: np.ndarray | None = None  # grid links used when no skeleton cell is in line of sight
+        tail: np.ndarray | None = None
+        entry = _nearest_visible(md.trav, sg, None, q.start_uv, cfg.max_entry_candidates)
         if entry < 0:
-            return PlanResult.failure(
-                PlanStatus.UNREACHABLE,
-                "no skeleton cell in line of sight of the start",
-                elapsed_ms(t0),
-                self.name,
-            )
+            entry, head = _grid_link(md, sg, q.component, q.start_uv, None)
+            if entry < 0:
+                return PlanResult.failure(
+                    PlanStatus.UNREACHABLE,
+                    "no skeleton cell reachable from the start",
+                    elapsed_ms(t0),
+                    self.name,
+                )
         same = sg.node_comp == sg.node_comp[entry]
-        exit_ = _nearest_visible(md.trav, sg.node_ij, same, target_uv, cfg.max_entry_candidates)
+        exit_ = _nearest_visible(md.trav, sg, same, target_uv, cfg.max_entry_candidates)
         if exit_ < 0:
-            return PlanResult.failure(
-                PlanStatus.UNREACHABLE,
-                "no skeleton cell connected to the start's entry point sees the goal",
-                elapsed_ms(t0),
-                self.name,
-            )
+            exit_, tail = _grid_link(md, sg, q.component, target_uv, same)
+            if exit_ < 0:
+                return PlanResult.failure(
+                    PlanStatus.UNREACHABLE,
+                    "no skeleton cell connected to the start's entry point reaches the goal",
+                    elapsed_ms(t0),
+                    self.name,
+                )
+            tail = tail[::-1]
         pred, cold_tree = self._trees.get_or_build(
-            costmap, (q.component, cfg.allow_unknown, exit_), lambda: self._tree(sg, exit_)
+            costmap, (q.component, exit_), lambda: self._tree(sg, exit_)
         )
         chain = [entry]
         cur = entry
@@ -243,9 +313,14 @@ class MedialAxisPlanner:
                 )
             chain.append(cur)
         skel_uv = sg.node_ij[np.asarray(chain)][:, ::-1] + 0.5
-        if cfg.smooth_window_cells > 1:
-            skel_uv = string_pull(md.trav, skel_uv, max_skip=cfg.smooth_window_cells)
-        uv = np.concatenate([q.start_uv[None, :], skel_uv, target_uv[None, :]])
+        skel_uv = smooth_chain(md.trav, skel_uv, cfg.smooth_window_cells)
+        uv = np.concatenate(
+            [
+                q.start_uv[None, :] if head is None else head[:-1],
+                skel_uv,
+                target_uv[None, :] if tail is None else tail[1:],
+            ]
+        )
         path = uv * costmap.res_m + to_world
         return PlanResult.success(
             path,
@@ -254,11 +329,12 @@ class MedialAxisPlanner:
             cold=bool(cold),
             cold_tree=bool(cold_tree),
             straight=False,
+            grid_link=head is not None or tail is not None,
             skeleton_ms=sg.skeleton_ms if cold else 0.0,
             skeleton_cells=n,
         )
 
     @staticmethod
     def _tree(sg: SkeletonGraph, exit_node: int) -> np.ndarray:
-        _, pred = csgraph.dijkstra(sg.graph, directed=False, indices=exit_node, return_predecessors=True)
+        _, pred = csgraph.dijkstra(sg.graph, directed=True, indices=exit_node, return_predecessors=True)
         return pred

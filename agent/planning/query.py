@@ -30,8 +30,8 @@ class MapData:
     """``boxes[k - 1]`` is the bounding box of component k."""
 
 
-def build_map_data(costmap: Costmap, allow_unknown: bool) -> MapData:
-    trav = costmap.traversable(allow_unknown)
+def build_map_data(costmap: Costmap, allow_unknown: bool, lethal_cost: int = 254) -> MapData:
+    trav = costmap.traversable(allow_unknown, lethal_cost)
     labels = label_components(trav)
     return MapData(trav=trav, labels=labels, boxes=ndimage.find_objects(labels))
 

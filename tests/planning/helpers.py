@@ -25,9 +25,14 @@ def costmap_from_state(state: np.ndarray, res_m: float = 0.05, origin=(0.0, 0.0)
     return Costmap.from_occupancy(OccupancyMap(state=state, res_m=res_m, origin_xy_m=origin), **kw)
 
 
-def components4(costmap: Costmap) -> np.ndarray:
-    """4-connected labels of the non-lethal cells, computed here without the planner's code."""
-    lab, _ = ndimage.label(costmap.cost != 254, structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
+def passable(costmap: Costmap, lethal_cost: int = 254) -> np.ndarray:
+    """Cells a path may cross: unknown, or known and cheaper than ``lethal_cost``."""
+    return (costmap.cost < lethal_cost) | (costmap.cost == 255)
+
+
+def components4(costmap: Costmap, lethal_cost: int = 254) -> np.ndarray:
+    """4-connected labels of the passable cells, computed here without the planner's code."""
+    lab, _ = ndimage.label(passable(costmap, lethal_cost), structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
     return lab
 
 
@@ -44,12 +49,15 @@ def segment_sample_cells(costmap: Costmap, p: np.ndarray, q: np.ndarray, per_cel
     return np.floor(pts[:, ::-1]).astype(np.int64)
 
 
-def assert_valid_path(costmap: Costmap, path: np.ndarray, start, goal, tol_m: float = 1e-9) -> None:
-    """Endpoints are start and goal; every segment stays in traversable cells of the start's component."""
+def assert_valid_path(
+    costmap: Costmap, path: np.ndarray, start, goal, tol_m: float = 1e-9, lethal_cost: int = 254
+) -> None:
+    """Endpoints are start and goal; every segment stays in passable cells of the start's component."""
     assert path.shape[1] == 2 and len(path) >= 2
     assert np.allclose(path[0], start, atol=tol_m), (path[0], start)
     assert np.allclose(path[-1], goal, atol=tol_m), (path[-1], goal)
-    lab = components4(costmap)
+    lab = components4(costmap, lethal_cost)
+    ok = passable(costmap, lethal_cost)
     si, sj = costmap.world_to_cell(*start)
     comp = lab[si, sj]
     assert comp > 0
@@ -57,9 +65,7 @@ def assert_valid_path(costmap: Costmap, path: np.ndarray, start, goal, tol_m: fl
     for p, q in zip(path[:-1], path[1:], strict=True):
         cells = segment_sample_cells(costmap, p, q)
         assert (cells >= 0).all() and (cells[:, 0] < h).all() and (cells[:, 1] < w).all()
-        assert (costmap.cost[cells[:, 0], cells[:, 1]] != 254).all(), (
-            f"segment {p} -> {q} crosses a lethal cell"
-        )
+        assert ok[cells[:, 0], cells[:, 1]].all(), f"segment {p} -> {q} crosses a lethal cell"
         assert (lab[cells[:, 0], cells[:, 1]] == comp).all(), (
             f"segment {p} -> {q} leaves the start's component"
         )

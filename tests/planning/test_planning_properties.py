@@ -34,10 +34,16 @@ def random_obstacle_map(seed: int, unknown: bool) -> np.ndarray:
 
 
 @SETTINGS
-@given(seed=st.integers(0, 2**31 - 1), unknown=st.booleans(), pick=st.integers(0, 2**31 - 1))
-def test_paths_are_traversable_and_connected(seed: int, unknown: bool, pick: int) -> None:
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    unknown=st.booleans(),
+    pick=st.integers(0, 2**31 - 1),
+    lethal_cost=st.sampled_from([254, 253]),
+)
+def test_paths_are_traversable_and_connected(seed: int, unknown: bool, pick: int, lethal_cost: int) -> None:
+    """Also with ``lethal_cost=253`` (inscribed cells blocked): the paths then stay out of them too."""
     cm = costmap_from_state(random_obstacle_map(seed, unknown), res_m=0.1)
-    lab = components4(cm)
+    lab = components4(cm, lethal_cost)
     cells = np.argwhere(lab > 0)
     assume(len(cells) > 2)
     rng = np.random.default_rng(pick)
@@ -48,10 +54,10 @@ def test_paths_are_traversable_and_connected(seed: int, unknown: bool, pick: int
     start = tuple(np.asarray(cm.cell_to_world(*a)) + rng.uniform(-0.045, 0.045, 2))
     goal = tuple(np.asarray(cm.cell_to_world(*b)) + rng.uniform(-0.045, 0.045, 2))
     for name in PLANNER_NAMES:
-        res = get_planner(name).plan(cm, start, goal)
+        res = get_planner(name, lethal_cost=lethal_cost).plan(cm, start, goal)
         assert res.ok, (name, res.status, res.reason)
         assert res.planner == name and res.status is PlanStatus.OK
-        assert_valid_path(cm, res.path_xy_m, start, goal)
+        assert_valid_path(cm, res.path_xy_m, start, goal, lethal_cost=lethal_cost)
         assert res.length_m >= np.hypot(goal[0] - start[0], goal[1] - start[1]) - 1e-9
 
 
