@@ -190,12 +190,18 @@ def wait_robot_online(server: ServerProcess, robot: str, timeout_s: float = 20.0
 
 
 def wait_mission_status(
-    server: ServerProcess, mission_id: str, statuses: set[str], timeout_s: float = 20.0
+    server: ServerProcess | httpx.Client, mission_id: str, statuses: set[str], timeout_s: float = 20.0
 ) -> dict:
+    """Poll a mission until its status is one of ``statuses``; returns the mission detail."""
+    if isinstance(server, httpx.Client):
+        return _wait_status(server, mission_id, statuses, timeout_s)
     with server.client() as c:
+        return _wait_status(c, mission_id, statuses, timeout_s)
 
-        def done():
-            m = c.get(f"/api/v1/missions/{mission_id}").json()
-            return m if m.get("status") in statuses else None
 
-        return wait_for(done, timeout_s, what=f"mission {mission_id} in {statuses}")
+def _wait_status(c: httpx.Client, mission_id: str, statuses: set[str], timeout_s: float) -> dict:
+    def done():
+        m = c.get(f"/api/v1/missions/{mission_id}").json()
+        return m if m.get("status") in statuses else None
+
+    return wait_for(done, timeout_s, what=f"mission {mission_id} in {statuses}")

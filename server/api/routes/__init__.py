@@ -2,7 +2,7 @@
 
 from fastapi import APIRouter
 
-from . import estop, events, health, me, missions, robots, viser, web
+from . import estop, events, health, me, missions, robots, stats, viser, web
 
 
 def all_routers() -> list[APIRouter]:
@@ -14,6 +14,7 @@ def all_routers() -> list[APIRouter]:
         missions.router,
         estop.router,
         events.router,
+        stats.router,
         viser.router,
         web.router,
     ]

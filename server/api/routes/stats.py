@@ -1,0 +1,37 @@
+"""``GET /api/v1/stats``: operational counters (an addition to the DESIGN.md table).
+
+Bus counters (received, dropped undecodable payloads by reason, queue drops), SSE fan-out counters (clients,
+telemetry dropped for slow clients) and bridge handling errors, so dropped input is visible, not silent.
+"""
+
+from dataclasses import asdict
+from typing import Any
+
+from fastapi import APIRouter
+
+from ...deps import ContextDep, CurrentUser
+
+router = APIRouter(prefix="/api/v1", tags=["stats"])
+
+
+@router.get("/stats")
+def stats(ctx: ContextDep, _user: CurrentUser) -> dict[str, Any]:
+    bus = ctx.bus.stats
+    return {
+        "bus": {
+            "received": bus.received,
+            "delivered": bus.delivered,
+            "dropped_decode": bus.dropped_decode,
+            "dropped_queue": bus.dropped_queue,
+            "decode_reasons": dict(bus.decode_reasons),
+            "missed": bus.missed,
+        },
+        "sse": {"clients": ctx.hub.subscriber_count, **asdict(ctx.hub.stats)},
+        "bridge_errors": dict(ctx.bridge.errors),
+        "viser": {
+            "renders": getattr(ctx.scene, "renders", 0),
+            "render_errors": getattr(ctx.scene, "render_errors", 0),
+            "viewer_messages_dropped": dict(ctx.roles.dropped),
+            "refused_gui_clicks": getattr(ctx.gui, "refused_clicks", 0),
+        },
+    }
