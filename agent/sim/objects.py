@@ -223,12 +223,12 @@ class ObjectPlacer:
         side = sides[int(self.rng.integers(len(sides)))]
         inset = float(self.rng.uniform(0.03, 0.15))
         if side in ("w", "e"):
-            if s.y1 - s.y0 < d + 0.1:
+            if s.y1 - s.y0 < d + 0.1 or s.x1 - s.x0 < w + inset + 0.05:
                 return None
             y = float(self.rng.uniform(s.y0 + 0.05, s.y1 - d - 0.05))
             x = s.x0 + inset if side == "w" else s.x1 - inset - w
             return (x, y, x + w, y + d)
-        if s.x1 - s.x0 < w + 0.1:
+        if s.x1 - s.x0 < w + 0.1 or s.y1 - s.y0 < d + inset + 0.05:
             return None
         x = float(self.rng.uniform(s.x0 + 0.05, s.x1 - w - 0.05))
         y = s.y0 + inset if side == "s" else s.y1 - inset - d
