@@ -67,7 +67,16 @@ class Owlv2Initiator:
         h, w = rgb.shape[:2]
         phrases = prompt_phrases(prompts)
         queries = [c.query_template.format(p.text) for p in phrases]
-        inputs = self.processor(text=[queries], images=to_pil(rgb), return_tensors="pt")
+        # pad every query to the text model's length, as OWLv2 was trained (queries differ in length)
+        n_text = int(self.model.config.text_config.max_position_embeddings)
+        inputs = self.processor(
+            text=[queries],
+            images=to_pil(rgb),
+            return_tensors="pt",
+            padding="max_length",
+            truncation=True,
+            max_length=n_text,
+        )
         inputs = {
             k: (v.to(self.device, self.dtype) if v.is_floating_point() else v.to(self.device))
             for k, v in inputs.items()

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy import ndimage
 
 from agent.sim import Frame, InstanceMeta
 
@@ -39,29 +40,66 @@ class InstanceView:
     occlusion: float
     """Fraction of its outline that borders a nearer surface or the image edge, 0-1: a proxy for how much
     of it is hidden (occlusion boundaries are where depth jumps towards the camera)."""
-    mask: np.ndarray
+    window: tuple[slice, slice]
+    """Row and column slices of its box."""
+    local_mask: np.ndarray
+    """Bool mask of its pixels inside ``window``."""
+    image_shape: tuple[int, int]
+
+    @property
+    def mask(self) -> np.ndarray:
+        """Bool (H, W) mask of its visible pixels."""
+        full = np.zeros(self.image_shape, dtype=bool)
+        full[self.window] = self.local_mask
+        return full
+
+
+_cache: list = [None, None, None]  # (instance_ids array, unused, views): the last frame, by identity
 
 
 def instance_views(frame: Frame, min_area_px: int = 1) -> dict[int, InstanceView]:
-    """Statistics of each visible non-structural instance with at least ``min_area_px`` pixels."""
+    """Statistics of each visible non-structural instance with at least ``min_area_px`` pixels.
+
+    The initiator and validator look at the same frame in turn, so the last result is reused (keyed by the
+    identity of the frame's id array, which the cache keeps alive so the identity cannot be recycled)."""
+    ids = frame.instance_ids
+    if _cache[0] is not ids:
+        _cache[:] = [ids, None, _compute_views(frame)]
+    return {i: v for i, v in _cache[2].items() if v.area_px >= max(1, min_area_px)}
+
+
+def _compute_views(frame: Frame) -> dict[int, InstanceView]:
     ids = frame.instance_ids
     depth = frame.depth_m
     out: dict[int, InstanceView] = {}
-    for iid, meta in frame.visible.items():
-        if meta.structural:
+    wanted = [i for i, m in frame.visible.items() if not m.structural and i >= 0]
+    if wanted and max(wanted) < 1_000_000:
+        slices = ndimage.find_objects(ids + 1, max_label=max(wanted) + 1)
+    else:
+        slices = []
+    for iid in wanted:
+        sl = slices[iid] if iid < len(slices) else None
+        if sl is None:
             continue
-        mask = ids == iid
-        area = int(mask.sum())
-        if area < max(1, min_area_px):
+        local = ids[sl] == iid
+        area = int(local.sum())
+        if area == 0:
             continue
-        rows = np.flatnonzero(mask.any(axis=1))
-        cols = np.flatnonzero(mask.any(axis=0))
-        r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
-        d_own = depth[mask]
+        r0, r1, c0, c1 = sl[0].start, sl[0].stop, sl[1].start, sl[1].stop
+        d_own = depth[sl][local]
         d_own = d_own[d_own > 0]
         dist = float(np.median(d_own)) if d_own.size else 0.0
         occ = _occluded_boundary_fraction(ids, depth, iid, dist, r0, r1, c0, c1)
-        out[iid] = InstanceView(meta, area, (float(c0), float(r0), float(c1), float(r1)), dist, occ, mask)
+        out[iid] = InstanceView(
+            frame.visible[iid],
+            area,
+            (float(c0), float(r0), float(c1), float(r1)),
+            dist,
+            occ,
+            sl,
+            local,
+            ids.shape,
+        )
     return out
 
 
