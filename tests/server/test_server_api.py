@@ -149,7 +149,10 @@ def test_mission_runs_to_success_with_events_detections_verdicts(op, viewer):
     r = op.post("/api/v1/robots/robot-0/missions", json={"target": "Mug", "description": "small red mug"})
     assert r.status_code == 201, r.text
     m = r.json()
-    assert set(m) == MISSION_FIELDS and m["status"] == "accepted" and m["robot_id"] == "robot-0"
+    # Its current status: the robot may already have reported progress by the time it answered.
+    assert (
+        set(m) == MISSION_FIELDS and m["status"] in {"accepted", "exploring"} and m["robot_id"] == "robot-0"
+    )
     assert m["target"] == "Mug" and m["description"] == "small red mug" and m["ended_ns"] is None
     # Busy while it runs.
     busy = op.post("/api/v1/robots/robot-0/missions", json={"target": "Cup"})
