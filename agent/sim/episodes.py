@@ -29,8 +29,9 @@ import numpy as np
 from agent.geometry import CameraIntrinsics, Pose2D
 from agent.sim.catalog import ROBOTHOR_TARGETS, SMALL_OBJECTS, UNCOMMON_OBJECTS
 from agent.sim.describe import appearance_phrase, finalize, spatial_phrase
+from agent.sim.env import SimConfig, SimEnv
 from agent.sim.generate import generate_scene
-from agent.sim.objects import HIDDEN_SHADE, object_dims, object_parts, sample_attributes
+from agent.sim.objects import HIDDEN_SHADE, _uniform, object_dims, object_parts, sample_attributes
 from agent.sim.occupancy import GeodesicField, OccupancyGrid, build_occupancy, main_component
 from agent.sim.region import region_field
 from agent.sim.suites import SUITES, SuiteSpec
@@ -94,6 +95,13 @@ class Episode:
         )
 
 
+def episode_env(ep: Episode, config: SimConfig | None = None) -> tuple[SimEnv, Scene]:
+    """A :class:`SimEnv` at the episode's start (camera settings from the episode unless ``config`` is given)."""
+    scene = ep.build_scene()
+    cfg = config or SimConfig(width=ep.width, height=ep.height, hfov_deg=ep.hfov_deg)
+    return SimEnv(scene, cfg, ep.start, ep.start_tilt_rad), scene
+
+
 def apply_edits(scene: Scene, removed_ids: list[int], added: list[dict]) -> Scene:
     drop = set(removed_ids)
     scene.instances = [i for i in scene.instances if i.id not in drop] + [
@@ -153,7 +161,7 @@ def _free_spot_on_furniture(
         if not surfs:
             continue
         s = surfs[int(rng.integers(len(surfs)))]
-        x, y = float(rng.uniform(s.x0, s.x1 - w)), float(rng.uniform(s.y0, s.y1 - d))
+        x, y = _uniform(rng, s.x0, s.x1 - w), _uniform(rng, s.y0, s.y1 - d)
         rect = (x, y, x + w, y + d)
         clash = False
         for o in scene.objects():

@@ -154,7 +154,8 @@ def _door(rng, i: int, j: int, seg: tuple[str, float, float, float], open_plan: 
     else:
         width = min(rng.uniform(0.9, 1.1), s1 - s0 - 0.4)
         margin = min(0.35, (s1 - s0 - width) / 2)
-        c = rng.uniform(s0 + margin + width / 2, s1 - margin - width / 2)
+        lo_c, hi_c = s0 + margin + width / 2, s1 - margin - width / 2
+        c = rng.uniform(lo_c, hi_c) if hi_c > lo_c else lo_c
         a, b = c - width / 2, c + width / 2
     if axis == "x":
         return Door(i, j, line - WALL_T_M, a, line + WALL_T_M, b, open_plan)

@@ -141,6 +141,11 @@ def object_dims(cat: str, attrs: dict[str, str]) -> tuple[float, float, float]:
     return w * s, d * s, h * s
 
 
+def _uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    """rng.uniform that tolerates an empty (or rounding-inverted) range by returning ``lo``."""
+    return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+
+
 class ObjectPlacer:
     """Places small-object instances into a furnished scene."""
 
@@ -184,8 +189,8 @@ class ObjectPlacer:
             else:
                 if s.x1 - s.x0 < w or s.y1 - s.y0 < d:
                     continue
-                x = float(self.rng.uniform(s.x0, s.x1 - w))
-                y = float(self.rng.uniform(s.y0, s.y1 - d))
+                x = _uniform(self.rng, s.x0, s.x1 - w)
+                y = _uniform(self.rng, s.y0, s.y1 - d)
                 rect = (x, y, x + w, y + d)
             if not self.placed.free((rec.id, k), rect):
                 continue
@@ -221,16 +226,16 @@ class ObjectPlacer:
         if not sides:
             return None
         side = sides[int(self.rng.integers(len(sides)))]
-        inset = float(self.rng.uniform(0.03, 0.15))
+        inset = _uniform(self.rng, 0.03, 0.15)
         if side in ("w", "e"):
             if s.y1 - s.y0 < d + 0.1 or s.x1 - s.x0 < w + inset + 0.05:
                 return None
-            y = float(self.rng.uniform(s.y0 + 0.05, s.y1 - d - 0.05))
+            y = _uniform(self.rng, s.y0 + 0.05, s.y1 - d - 0.05)
             x = s.x0 + inset if side == "w" else s.x1 - inset - w
             return (x, y, x + w, y + d)
         if s.x1 - s.x0 < w + 0.1 or s.y1 - s.y0 < d + inset + 0.05:
             return None
-        x = float(self.rng.uniform(s.x0 + 0.05, s.x1 - w - 0.05))
+        x = _uniform(self.rng, s.x0 + 0.05, s.x1 - w - 0.05)
         y = s.y0 + inset if side == "s" else s.y1 - inset - d
         return (x, y, x + w, y + d)
 
@@ -264,13 +269,13 @@ class ObjectPlacer:
             if side < 2:
                 if pk.y1 - pk.y0 < w + 0.2:
                     continue
-                y = float(self.rng.uniform(pk.y0 + 0.1, pk.y1 - w - 0.1))
+                y = _uniform(self.rng, pk.y0 + 0.1, pk.y1 - w - 0.1)
                 x = pk.x0 if side == 0 else pk.x1 - t
                 rect = (x, y, x + t, y + w)
             else:
                 if pk.x1 - pk.x0 < w + 0.2:
                     continue
-                x = float(self.rng.uniform(pk.x0 + 0.1, pk.x1 - w - 0.1))
+                x = _uniform(self.rng, pk.x0 + 0.1, pk.x1 - w - 0.1)
                 y = pk.y0 if side == 2 else pk.y1 - t
                 rect = (x, y, x + w, y + t)
             if pk.keepout[self._cells(pk, rect)].any():
