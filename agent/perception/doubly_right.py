@@ -86,6 +86,7 @@ class DoublyRight:
         self.tracker = CandidateTracker(self.config.candidate_radius_m, self.config.candidate_iou)
         self._missed_streak = 0
         self._frames = 0
+        self._rejected_this_frame: set[int] = set()
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode: forget candidates; reseed the backends that take a seed."""
@@ -118,15 +119,17 @@ class DoublyRight:
 
     def _review_targets(
         self, image: Any, prompts: Prompts, targets: list[Detection], step: int, out: PerceptionStep
-    ) -> list[str]:
-        """Review target proposals; fills confirmed/rejected; returns reassessment reasons."""
+    ) -> tuple[list[str], int]:
+        """Review target proposals; fills confirmed/rejected; returns (reassessment reasons, reviews made)."""
         cfg = self.config
         reasons: list[str] = []
         reviewed = 0
         for det in sorted(targets, key=lambda d: -d.score):
             cand = self.tracker.match(det, step)
             if cand.exhausted:
-                out.rejected.append(det)
+                if cand.cand_id not in self._rejected_this_frame:  # once per frame, not per reassessment pass
+                    self._rejected_this_frame.add(cand.cand_id)
+                    out.rejected.append(det)
                 continue
             if reviewed >= cfg.max_reviews_per_frame or out.confirmed is not None:
                 continue
@@ -151,7 +154,7 @@ class DoublyRight:
                     f"validator disagreed with {det.label} #{det.det_id} (review {cand.disagreements}/"
                     f"{cfg.max_reviews_per_candidate}): re-examine from closer"
                 )
-        return reasons
+        return reasons, reviewed
 
     def process(self, image: Any, prompts: Prompts, *, locate: Locator | None = None) -> PerceptionStep:
         """Run one frame. ``locate(image, det)`` may give a detection's map (x, y, z) for candidate tracking;
@@ -161,23 +164,26 @@ class DoublyRight:
             locate = locate_in_frame
         step = int(getattr(image, "step", self._frames))
         self._frames += 1
+        self._rejected_this_frame = set()
         base_thr = prompts.threshold if prompts.threshold is not None else float(self.initiator.threshold)
         out = PerceptionStep([], [], None, [], False, "", step=step, thresholds_tried=[base_thr])
 
         dets = self._detect(image, prompts, out, locate)
         out.detections.extend(dets)
         targets = [d for d in dets if d.kind == "target"]
-        reasons = self._review_targets(image, prompts, targets, step, out) if targets else []
+        reasons = self._review_targets(image, prompts, targets, step, out)[0] if targets else []
 
-        if not targets:
+        if not any(v.detection is not None for v in out.verdicts):
+            # nothing proposed, or only exhausted candidates: the validator still reviews the frame
             v = self._review(image, prompts, [], out)
             if v.kind is VerdictKind.MISSED:
                 self._missed_streak += 1
                 if self._missed_streak <= cfg.max_missed_frames:
-                    reasons += self._reassess_missed(image, prompts, base_thr, step, out, locate)
-                    if out.confirmed is None and not out.rejected:
+                    more = self._reassess_missed(image, prompts, base_thr, step, out, locate)
+                    reasons += more
+                    if out.confirmed is None and not more:
                         reasons.append(
-                            f"validator sees {prompts.target.question_phrase()!r} but the initiator found none "
+                            f"validator sees {prompts.target.question_phrase()!r} but the initiator found no new candidate "
                             f"(frame {self._missed_streak}/{cfg.max_missed_frames}): look closer"
                         )
             else:
@@ -212,7 +218,9 @@ class DoublyRight:
             ]
             if found:
                 out.detections.extend(found)
-                return self._review_targets(image, prompts, found, step, out)
+                reasons, n_reviewed = self._review_targets(image, prompts, found, step, out)
+                if n_reviewed or out.confirmed is not None:
+                    return reasons  # else only exhausted candidates: keep lowering
         if not self.config.reassess_on_crops:
             return []
         found = []
@@ -225,7 +233,7 @@ class DoublyRight:
                         full = dataclasses.replace(full, world_xyz_m=locate(image, full))
                     found.append(full)
         out.detections.extend(found)
-        return self._review_targets(image, prompts, found, step, out) if found else []
+        return self._review_targets(image, prompts, found, step, out)[0] if found else []
 
 
 def _last_ms(backend: Any) -> float:

@@ -111,7 +111,11 @@ def test_missed_small_target_is_found_on_crops() -> None:
     # without the crop pass the target stays missed, and reassessment is requested
     dr2 = DoublyRight(init, get_validator("sim", **PERFECT_V), DoublyRightConfig(reassess_on_crops=False))
     step2 = dr2.process(frame, Prompts(MUG))
-    assert step2.confirmed is None and step2.reassess and "initiator found none" in step2.reassess_reason
+    assert (
+        step2.confirmed is None
+        and step2.reassess
+        and "initiator found no new candidate" in step2.reassess_reason
+    )
 
 
 def test_missed_reassessment_is_bounded_across_frames() -> None:
@@ -183,3 +187,29 @@ def test_candidates_are_tracked_by_map_position_across_viewpoints() -> None:
     assert s2.rejected[0].world_xyz_m[:2] == pytest.approx((2.0, 0.0), abs=0.1)
     (cand,) = dr.tracker.candidates
     assert cand.exhausted and not s2.reassess  # two reviews from two viewpoints used up its budget
+
+
+def test_frame_with_only_exhausted_candidates_is_still_reviewed() -> None:
+    # recall rises smoothly with area and scores barely spread: the 1600 px Cup (p=0.8) scores just above
+    # 0.35, the 100 px Mug (p=0.2) just below, so only the Cup is proposed at the normal threshold
+    cup = Obj(1, "Cup", (60, 100), (10, 50), depth_m=1.0)
+    mug = Obj(2, "Mug", (60, 70), (100, 110), depth_m=1.0)
+    opts = {**PERFECT_I, "lookalike_rate": 1.0, "score_spread": 0.001, "area50_px": 400.0, "area_slope": 1.0}
+    dr = DoublyRight(
+        get_initiator("sim", **opts),
+        get_validator("sim", **PERFECT_V),
+        DoublyRightConfig(max_reviews_per_candidate=1),
+    )
+    first = dr.process(make_frame([cup]), Prompts(MUG))
+    assert [v.kind for v in first.verdicts] == [VerdictKind.DISAGREE] and not first.reassess  # Cup used up
+    frame = make_frame([cup, mug], step=1)
+    both = dr.process(frame, Prompts(MUG))
+    assert [d.kind for d in both.detections if d.kind == "target"][:1] == [
+        "target"
+    ]  # the Cup was proposed...
+    kinds = [v.kind for v in both.verdicts]
+    assert kinds == [VerdictKind.MISSED, VerdictKind.AGREE]  # ...not re-reviewed, but the frame was
+    assert both.confirmed is not None and both.confirmed.mask[frame.instance_ids == 2].all()
+    assert (
+        len(both.rejected) == 1 and both.rejected[0].mask[frame.instance_ids == 1].all()
+    )  # once, not per pass

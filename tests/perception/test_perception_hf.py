@@ -114,7 +114,9 @@ def test_owlv2_maps_padded_square_boxes_back_to_the_image(models, scene_frame) -
     assert {d.label for d in dets} <= {"Mug", "LivingRoom", "AlarmClock"}
     # reference: transformers' own post-processing with the padded square as the target size, then clipped
     queries = [["a photo of a mug", "a photo of a alarm clock", "a photo of a living room"]]
-    enc = init.processor(text=queries, images=frame.rgb, return_tensors="pt", padding="max_length", max_length=16)
+    enc = init.processor(
+        text=queries, images=frame.rgb, return_tensors="pt", padding="max_length", max_length=16
+    )
     with torch.inference_mode():
         out = init.model(**enc)
     res = init.processor.image_processor.post_process_object_detection(
