@@ -355,7 +355,7 @@ class Navigator:
                 self._viewpoint_side *= -1
                 a = math.atan2(pose.y_m - cand.xy_m[1], pose.x_m - cand.xy_m[0]) + self._viewpoint_side * 1.05
                 vp = (cand.xy_m[0] + 0.8 * math.cos(a), cand.xy_m[1] + 0.8 * math.sin(a))
-                self._set_goal(NavGoal("viewpoint", vp, 0.2, cand))
+                self._set_goal(NavGoal("viewpoint", vp, 0.4, cand))
                 act = self._follow_goal(pose, info)
                 if act is not None:
                     return act
@@ -488,9 +488,16 @@ class Navigator:
         assert m is not None and self.goal is not None
         c = self.config
         cm = to_costmap(m, c.costmap, version=m.version, clear_xy_m=(pose.x_m, pose.y_m))
-        res = self.planner.plan(
-            cm, (pose.x_m, pose.y_m), self.goal.xy_m, goal_tolerance_m=self.goal.tolerance_m
-        )
+        start = (pose.x_m, pose.y_m)
+        res = self.planner.plan(cm, start, self.goal.xy_m, goal_tolerance_m=self.goal.tolerance_m)
+        if not res.ok and self.goal.kind == "candidate":
+            # objects stand on furniture: the nearest free cell can be farther than the usual tolerance
+            for tol in c.candidate_tolerances_m:
+                if tol > self.goal.tolerance_m:
+                    res = self.planner.plan(cm, start, self.goal.xy_m, goal_tolerance_m=tol)
+                    if res.ok:
+                        self.goal.tolerance_m = tol
+                        break
         self.cost_plans += 1
         info.replanned = True
         self._path_step = self.steps

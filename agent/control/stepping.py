@@ -22,24 +22,29 @@ class StepConfig:
     turn_rad: float = math.radians(30.0)
     tilt_step_rad: float = math.radians(30.0)
     lookahead_m: float = 0.5
-    """Distance along the path to the short-term goal."""
+    """Arc length along the path to the short-term goal."""
     min_tilt_rad: float = math.radians(-60.0)
     max_tilt_rad: float = math.radians(30.0)
 
 
 def short_term_goal(path_xy_m: np.ndarray, pose: Pose2D, lookahead_m: float) -> tuple[float, float] | None:
-    """The path point ``lookahead_m`` ahead of the path point nearest the robot (None for an empty path)."""
+    """The point ``lookahead_m`` of arc length along the path past the path point nearest the robot.
+
+    Measuring along the path (not straight from the robot) keeps the short-term goal on the near side of a
+    corner the path turns around. None for an empty path.
+    """
     if path_xy_m.shape[0] == 0:
         return None
     p = np.asarray(path_xy_m, dtype=np.float64)
     k0 = int(np.argmin(np.hypot(p[:, 0] - pose.x_m, p[:, 1] - pose.y_m)))
-    rest = p[k0:]
-    far = np.hypot(rest[:, 0] - pose.x_m, rest[:, 1] - pose.y_m) >= lookahead_m
-    if far.any():
-        q = rest[int(np.argmax(far))]
-    else:
-        q = rest[-1]
-    return float(q[0]), float(q[1])
+    left = lookahead_m
+    for a, b in zip(p[k0:-1], p[k0 + 1 :], strict=True):
+        seg = float(np.hypot(*(b - a)))
+        if seg >= left:
+            q = a + (b - a) * (left / seg)
+            return float(q[0]), float(q[1])
+        left -= seg
+    return float(p[-1, 0]), float(p[-1, 1])
 
 
 def turn_toward(pose: Pose2D, xy_m: tuple[float, float], cfg: StepConfig) -> Action | None:

@@ -1,0 +1,126 @@
+"""The navigation methods of ``drnav bench``: fbe, esc, doubly-right, doubly-right-mv, oracle-perception.
+
+Each is the same navigator with a different frontier policy, perception and confirmation rule:
+
+| method              | frontiers | perception                         | confirmed when                          |
+|---------------------|-----------|------------------------------------|-----------------------------------------|
+| `fbe`               | nearest   | initiator only (CoW-style)         | first detection                         |
+| `esc`               | ESC PSL   | initiator only                     | 3 consistent detections (ESC)           |
+| `doubly-right`      | ESC PSL   | initiator + validator (Algorithm 1)| the validator agrees                    |
+| `doubly-right-mv`   | ESC PSL   | initiator + validator              | agreement from 2 viewpoints, or fused p_yes over 2 views |
+| `oracle-perception` | ESC PSL   | perception's `oracle` initiator    | first detection                         |
+
+Options (``MethodContext.options``): ``perception_profile`` (default ``glip-like``), ``initiator`` (default
+``sim``; ``oracle`` for oracle-perception), ``validator`` (default ``sim``), ``planner`` (default ``fmm``),
+and ``--method-opt`` keys ``policy`` (esc|nearest), ``consistent_hits``, ``min_views``, ``fused_p_yes``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+from agent.bench import EpisodeTask, MethodContext, register_method
+from agent.control.navigator import Navigator
+from agent.control.perceive import DoublyRightPerceiver, InitiatorOnly, Perceiver
+from agent.control.targets import ConfirmConfig, ConfirmRule
+from agent.perception import PROFILES, TargetSpec, build_doubly_right
+from agent.planning import get_planner
+from agent.policy import get_policy
+from agent.sim.frame import Action, Frame
+
+
+def _int_opt(opts: dict[str, str], key: str, default: int) -> int:
+    try:
+        return int(opts.get(key, default))
+    except ValueError as e:
+        raise ValueError(f"option {key} must be an integer, got {opts.get(key)!r}") from e
+
+
+def _float_opt(opts: dict[str, str], key: str, default: float) -> float:
+    try:
+        return float(opts.get(key, default))
+    except ValueError as e:
+        raise ValueError(f"option {key} must be a number, got {opts.get(key)!r}") from e
+
+
+class NavMethod:
+    """The navigator driven by the bench harness."""
+
+    def __init__(
+        self, ctx: MethodContext, *, policy: str, perception: str, rule: ConfirmRule, initiator: str
+    ):
+        o = dict(ctx.options)
+        profile = o.get("perception_profile", "glip-like")
+        if profile not in PROFILES:
+            raise ValueError(f"unknown perception profile {profile!r} (choose from {', '.join(PROFILES)})")
+        init_name = o.get("initiator", initiator)
+        val_name = o.get("validator", "sim")
+        self.planner_name = o.get("planner", "fmm")
+        self.policy_name = o.get("policy", policy)
+        self.perceiver: Perceiver
+        if perception == "doubly-right":
+            self.perceiver = DoublyRightPerceiver(
+                build_doubly_right(init_name, val_name, profile=profile, seed=ctx.seed)
+            )
+        else:
+            dr = build_doubly_right(init_name, "none", profile=profile, seed=ctx.seed)
+            self.perceiver = InitiatorOnly(dr.initiator)
+        self.confirm = ConfirmConfig(
+            rule=rule,
+            consistent_hits=_int_opt(o, "consistent_hits", 3),
+            min_views=_int_opt(o, "min_views", 2),
+            fused_p_yes=_float_opt(o, "fused_p_yes", 0.6),
+        )
+        self.nav = Navigator(get_policy(self.policy_name), get_planner(self.planner_name), self.confirm)
+        self.task: EpisodeTask | None = None
+
+    def reset(self, task: EpisodeTask, frame: Frame) -> None:
+        self.task = task
+        self.perceiver.reset(task.seed)
+        cfg = self.nav.config
+        self.nav.config = replace(
+            cfg,
+            success_distance_m=task.success_distance_m,
+            stop_distance_m=min(cfg.stop_distance_m, task.success_distance_m - 0.08),
+        )
+        self.nav.reset(TargetSpec(task.target_category, task.description), frame)
+        self._perc_ms = 0.0
+        self._verdicts = 0
+
+    def act(self, frame: Frame) -> Action:
+        percep = self.perceiver.process(frame, self.nav.prompts())
+        self._perc_ms += percep.initiator_ms + percep.validator_ms
+        self._verdicts += len(percep.verdicts)
+        return self.nav.step(frame, percep)
+
+    def info(self) -> dict[str, Any]:
+        nav = self.nav
+        cands = nav.candidates.items if nav.map is not None else []
+        return {
+            "nav_status": nav.status,
+            "nav_reason": nav.info.reason,
+            "plans": nav.cost_plans,
+            "candidates": len(cands),
+            "candidates_dropped": sum(c.dropped for c in cands),
+            "verdicts": self._verdicts,
+            "perception_ms": round(self._perc_ms, 1),
+            "map_cells": int(math.prod(nav.map.shape)) if nav.map is not None else 0,
+        }
+
+
+def _factory(policy: str, perception: str, rule: ConfirmRule, initiator: str = "sim"):  # type: ignore[no-untyped-def]
+    def make(ctx: MethodContext) -> NavMethod:
+        return NavMethod(ctx, policy=policy, perception=perception, rule=rule, initiator=initiator)
+
+    return make
+
+
+register_method("fbe", _factory("nearest", "initiator", "single"))
+register_method("esc", _factory("esc", "initiator", "consistent"))
+register_method("doubly-right", _factory("esc", "doubly-right", "validator"))
+register_method("doubly-right-mv", _factory("esc", "doubly-right", "multiview"))
+register_method("oracle-perception", _factory("esc", "initiator", "single", initiator="oracle"))
+
+__all__ = ["NavMethod"]
