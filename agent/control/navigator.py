@@ -78,6 +78,8 @@ class NavConfig:
     max_failed_moves: int = 4
     stuck_window_steps: int = 30
     stuck_min_progress_m: float = 0.3
+    candidate_pursuit_steps: int = 80
+    """Steps a candidate may be the goal in all before it is given up (bounds time on false positives)."""
     candidate_patience_steps: int = 14
     """Steps near an unconfirmed (or not re-detected) candidate before it is given up."""
     veto_limit: int = 3
@@ -147,8 +149,10 @@ class Navigator:
         self.steps = 0
         self.goal: NavGoal | None = None
         self.path = np.zeros((0, 2))
+        self._dense_path = np.zeros((0, 2))
         self._path_planner = ""
-        self._path_step = -(10**9)
+        self._path_step = 0
+        self._force_replan = "new goal"
         self._corridor: tuple[np.ndarray, np.ndarray] | None = None
         self._corridor_obst = 0
         self._path_map_shape = self.map.shape
@@ -164,6 +168,7 @@ class Navigator:
         self._viewpoint_side = 1
         self.info = StepInfo()
         self.cost_plans = 0
+        self.replans: dict[str, int] = {}
         tp = self.priors.get(target.category)
         objs = sorted(tp.objects.items(), key=lambda kv: -kv[1])[: c.prompt_objects]
         self._prompt_objects = [o for o, _ in objs]
@@ -210,7 +215,7 @@ class Navigator:
             if moved < 0.2 * c.step.move_m:
                 self._failed_moves += 1
                 self._mark_blocked(pose)
-                self._path_step = -(10**9)  # force a replan around the new obstacle
+                self._force_replan = "blocked move"  # replan around the new obstacle
         self._last_pose = pose
         self._recent.append((pose.x_m, pose.y_m))
 
@@ -330,6 +335,11 @@ class Navigator:
 
         Returns None when the candidate was given up (the caller explores instead)."""
         c = self.config
+        cand.pursuit_steps += 1
+        if cand.pursuit_steps > c.candidate_pursuit_steps:
+            self.candidates.drop(cand, f"not confirmed after {c.candidate_pursuit_steps} steps of pursuit")
+            self.goal = None
+            return None
         dist = math.dist(cand.xy_m, (pose.x_m, pose.y_m))
         if dist <= c.aim_distance_m:
             wanted = math.atan2(cand.z_m - frame.camera.height_m, max(dist, 0.3))
@@ -361,7 +371,12 @@ class Navigator:
                     return act
             # a small turn and back gives the detector a new frame of the same view
             return Action.ROTATE_LEFT
-        if not travelling_to_viewpoint:
+        if not travelling_to_viewpoint and (
+            self.goal is None
+            or self.goal.candidate is not cand
+            or self.goal.kind != "candidate"
+            or math.dist(self.goal.xy_m, cand.xy_m) > 0.4
+        ):
             self._set_goal(NavGoal("candidate", cand.xy_m, c.approach_tolerance_m, cand))
         act = self._follow_goal(pose, info)
         if act is not None:
@@ -379,7 +394,7 @@ class Navigator:
         old = self.goal
         if old is None or old.kind != goal.kind or math.dist(old.xy_m, goal.xy_m) > 0.25:
             self._failed_moves = 0
-            self._path_step = -(10**9)
+            self._force_replan = "new goal"
             self._recent.clear()  # progress is measured toward the current goal only
         self.goal = goal
 
@@ -466,22 +481,28 @@ class Navigator:
     # -- planning and stepping ------------------------------------------------------------------------------
     _plan_ok = True
 
-    def _needs_replan(self, pose: Pose2D) -> bool:
+    def _replan_reason(self, pose: Pose2D) -> str:
+        """Why the current path must be replaced ('' when it can be kept)."""
         c = self.config
         m = self.map
         assert m is not None
-        if self.path.shape[0] == 0 or self.steps - self._path_step >= c.replan_every_steps:
-            return True
+        if self._force_replan:
+            return self._force_replan
+        if self.path.shape[0] == 0:
+            return "no path"
+        if self.steps - self._path_step >= c.replan_every_steps:
+            return "periodic"
         if m.shape != self._path_map_shape:
-            return True
-        d = np.hypot(self.path[:, 0] - pose.x_m, self.path[:, 1] - pose.y_m).min()
+            return "map grew"
+        dense = self._dense_path
+        d = np.hypot(dense[:, 0] - pose.x_m, dense[:, 1] - pose.y_m).min()
         if d > c.path_deviation_m:
-            return True
+            return "off the path"
         if self._corridor is not None:
             ii, jj = self._corridor
             if int(m.obstacle[ii, jj].sum()) > self._corridor_obst:
-                return True
-        return False
+                return "new obstacle on the path"
+        return ""
 
     def _plan(self, pose: Pose2D, info: StepInfo) -> None:
         m = self.map
@@ -499,6 +520,7 @@ class Navigator:
                         self.goal.tolerance_m = tol
                         break
         self.cost_plans += 1
+        self._force_replan = ""
         info.replanned = True
         self._path_step = self.steps
         self._path_map_shape = m.shape
@@ -512,6 +534,7 @@ class Navigator:
         self.path = res.path_xy_m
         # the corridor the robot sweeps along the path: new obstacles there trigger a replan
         pts = _densify(self.path, m.res_m)
+        self._dense_path = pts
         r = c.costmap.lethal_radius_m
         offs = np.array([(dx, dy) for dx in (-r, 0.0, r) for dy in (-r, 0.0, r)])
         allp = (pts[:, None, :] + offs[None, :, :]).reshape(-1, 2)
@@ -527,13 +550,16 @@ class Navigator:
         self._plan_ok = True
         if self._path_done(pose):
             return None
-        if self._needs_replan(pose):
+        why = self._replan_reason(pose)
+        if why:
+            self.replans[why] = self.replans.get(why, 0) + 1
             self._plan(pose, info)
             if not self._plan_ok:
                 return None
         act = follow(self.path, pose, self.config.step)
         if act is None:
             # the path is used up but the goal is not within tolerance: plan again once
+            self.replans["path used up"] = self.replans.get("path used up", 0) + 1
             self._plan(pose, info)
             if not self._plan_ok:
                 return None

@@ -52,6 +52,8 @@ class Candidate:
     confirmed: bool = False
     dropped: bool = False
     drop_reason: str = ""
+    pursuit_steps: int = 0
+    """Steps it has been the navigation goal."""
     approach_steps: int = 0
     """Steps spent near it without confirming or stopping (bounded: the robot gives up)."""
 
