@@ -399,9 +399,10 @@ class Navigator:
         self.goal = goal
 
     def _path_done(self, pose: Pose2D) -> bool:
-        return (
-            self.goal is not None and math.dist(self.goal.xy_m, (pose.x_m, pose.y_m)) <= self.goal.tolerance_m
-        )
+        # planners stop at the first cell inside the tolerance: allow a cell and a half of slack
+        slack = 1.5 * self.config.map.res_m
+        g = self.goal
+        return g is not None and math.dist(g.xy_m, (pose.x_m, pose.y_m)) <= g.tolerance_m + slack
 
     def _stuck(self) -> bool:
         c = self.config
