@@ -55,7 +55,11 @@ def poses(scene, n: int, rng) -> list[CameraPose]:
     out = []
     for k in rng.integers(0, ii.size, n):
         x, y = grid.cell_to_world(int(ii[k]), int(jj[k]))
-        out.append(CameraPose(x, y, float(rng.uniform(-math.pi, math.pi)), 0.9, math.radians(float(rng.choice([-30, 0])))))
+        out.append(
+            CameraPose(
+                x, y, float(rng.uniform(-math.pi, math.pi)), 0.9, math.radians(float(rng.choice([-30, 0])))
+            )
+        )
     return out
 
 
@@ -63,7 +67,9 @@ def bench_render(quick: bool) -> list[dict]:
     rng = np.random.default_rng(0)
     scenes = [generate_scene(s) for s in (1, 2, 3)]
     cams = [(s, c) for s in scenes for c in poses(s, 10 if quick else 40, rng)]
-    render(scenes[0].render_arrays(), cams[0][1], CameraIntrinsics.from_hfov(32, 24, 1.0))  # compile / load cache
+    render(
+        scenes[0].render_arrays(), cams[0][1], CameraIntrinsics.from_hfov(32, 24, 1.0)
+    )  # compile / load cache
     rows = []
     for w, h in RESOLUTIONS:
         intr = CameraIntrinsics.from_hfov(w, h, math.radians(79))
@@ -76,9 +82,16 @@ def bench_render(quick: bool) -> list[dict]:
         for s, c in cams[:nb]:
             numpy_render(s.render_arrays(), c, intr)
         base_ms = (time.perf_counter() - t0) / nb * 1e3
-        rows.append({"resolution": f"{w}x{h}", "numba_ms": ms, "fps": 1e3 / ms, "numpy_ms": base_ms,
-                     "speedup": base_ms / ms, "boxes_mean": float(np.mean([s.render_arrays()["lo"].shape[0]
-                                                                            for s in scenes]))})
+        rows.append(
+            {
+                "resolution": f"{w}x{h}",
+                "numba_ms": ms,
+                "fps": 1e3 / ms,
+                "numpy_ms": base_ms,
+                "speedup": base_ms / ms,
+                "boxes_mean": float(np.mean([s.render_arrays()["lo"].shape[0] for s in scenes])),
+            }
+        )
     return rows
 
 
@@ -112,11 +125,22 @@ def bench_episodes(quick: bool) -> list[dict]:
             for i in range(n):
                 get_episode(suite, split, 0, i)
             t0 = time.perf_counter()
-            s = run_bench(BenchConfig(suite=suite, splits=[split], method="random", episodes=n, seed=0, workers=2,
-                                      out_dir=d), progress=False)
+            s = run_bench(
+                BenchConfig(
+                    suite=suite, splits=[split], method="random", episodes=n, seed=0, workers=2, out_dir=d
+                ),
+                progress=False,
+            )
             dt = time.perf_counter() - t0
-        rows.append({"suite": f"{suite}:{split}", "episodes": n, "mean_steps": s["mean_steps"], "wall_s": dt,
-                     "episodes_per_hour": n / dt * 3600})
+        rows.append(
+            {
+                "suite": f"{suite}:{split}",
+                "episodes": n,
+                "mean_steps": s["mean_steps"],
+                "wall_s": dt,
+                "episodes_per_hour": n / dt * 3600,
+            }
+        )
     return rows
 
 
@@ -125,12 +149,18 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer frames and episodes")
     ap.add_argument("--json", help="also write the results here")
     a = ap.parse_args()
-    res = {"machine": f"{platform.machine()}, {os.cpu_count()} CPUs (2-core shared CPU, no GPU)",
-           "render": bench_render(a.quick), "env": bench_steps(a.quick), "episodes": bench_episodes(a.quick)}
+    res = {
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs (2-core shared CPU, no GPU)",
+        "render": bench_render(a.quick),
+        "env": bench_steps(a.quick),
+        "episodes": bench_episodes(a.quick),
+    }
     print("| resolution | numba ms/frame | FPS | numpy baseline ms | speedup |")
     print("|---|---:|---:|---:|---:|")
     for r in res["render"]:
-        print(f"| {r['resolution']} | {r['numba_ms']:.2f} | {r['fps']:.0f} | {r['numpy_ms']:.0f} | {r['speedup']:.0f}x |")
+        print(
+            f"| {r['resolution']} | {r['numba_ms']:.2f} | {r['fps']:.0f} | {r['numpy_ms']:.0f} | {r['speedup']:.0f}x |"
+        )
     print()
     print("| env resolution | steps/s |")
     print("|---|---:|")

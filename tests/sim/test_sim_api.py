@@ -10,7 +10,14 @@ def test_contract_imports():
     from agent.bench import EpisodeTask, Method, MethodContext, register_method  # noqa: F401
     from agent.sim import Action, Frame, InstanceMeta, Scene, SimConfig, SimEnv, generate_scene  # noqa: F401
 
-    assert [a.name for a in Action] == ["MOVE_AHEAD", "ROTATE_LEFT", "ROTATE_RIGHT", "LOOK_UP", "LOOK_DOWN", "STOP"]
+    assert [a.name for a in Action] == [
+        "MOVE_AHEAD",
+        "ROTATE_LEFT",
+        "ROTATE_RIGHT",
+        "LOOK_UP",
+        "LOOK_DOWN",
+        "STOP",
+    ]
 
 
 def test_all_lists_exactly_the_public_names():

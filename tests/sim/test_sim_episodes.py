@@ -113,3 +113,12 @@ def test_start_region_excludes_cells_within_reach_of_the_target():
     field = episode_field(ep, scene, grid)
     assert not field.in_goal(ep.start_x_m, ep.start_y_m)
     assert np.isfinite(field.dist_m[field.goal]).all()
+
+
+def test_an_episode_that_no_longer_reproduces_its_scene_is_refused():
+    ep = make_episode("pasture", "hidden", 0, 1)
+    assert len(ep.scene_digest) == 40
+    ep.build_scene()
+    ep.scene_digest = "0" * 40
+    with pytest.raises(ValueError, match="different simulator version"):
+        ep.build_scene()
