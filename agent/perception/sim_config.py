@@ -65,9 +65,11 @@ class SimInitiatorConfig:
     recall_max: float = 0.9
     """Recall of a large, near, unoccluded instance: open-vocabulary detectors miss some even then."""
     area50_px: float = 400.0
-    """Visible area at which recall is half of ``recall_max``: GLIP's small-object AP is about a third of large."""
+    """Visible area at which recall is half of ``recall_max``: open-vocabulary detectors' AP on small COCO
+    objects is about half their AP on large ones, and a 20x20 px object is small at 640x480."""
     area_slope: float = 1.5
-    """Steepness of recall in log-area: recall rises from ~10% to ~90% of max over about 4x area."""
+    """Steepness of recall in log-area: 11% of ``recall_max`` at a quarter of ``area50_px``,
+    89% at four times it."""
     distance_free_m: float = 3.0
     """Recall does not fall with distance up to here (area already accounts for most of it)."""
     distance_scale_m: float = 3.0
