@@ -2,38 +2,47 @@
 
 A GET carrying ``token`` in its query string is answered with a 303 to the same URL without it and a
 ``Set-Cookie``, so the token leaves the address bar and history at once. An invalid token gets 401 and no
-cookie.
+cookie. Pure ASGI (not ``BaseHTTPMiddleware``): requests without ``token=`` pass through at no cost.
 """
 
 from __future__ import annotations
 
-from urllib.parse import urlencode
+from urllib.parse import parse_qsl, urlencode
 
-from fastapi import Request, Response
 from fastapi.responses import JSONResponse, RedirectResponse
-from starlette.middleware.base import BaseHTTPMiddleware, RequestResponseEndpoint
+from starlette.types import ASGIApp, Receive, Scope, Send
 
 from ..auth import COOKIE_NAME
 
 
-class TokenExchangeMiddleware(BaseHTTPMiddleware):
-    async def dispatch(self, request: Request, call_next: RequestResponseEndpoint) -> Response:
-        token = request.query_params.get("token")
-        if request.method != "GET" or token is None:
-            return await call_next(request)
-        principal = request.app.state.ctx.tokens.authenticate(token)
+class TokenExchangeMiddleware:
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        query = scope.get("query_string", b"") if scope["type"] == "http" else b""
+        if scope["type"] != "http" or scope["method"] != "GET" or b"token=" not in query:
+            await self.app(scope, receive, send)
+            return
+        params = parse_qsl(query.decode("latin-1"), keep_blank_values=True)
+        token = next((v for k, v in params if k == "token"), None)
+        if token is None:
+            await self.app(scope, receive, send)
+            return
+        principal = scope["app"].state.ctx.tokens.authenticate(token)
         if principal is None:
-            return JSONResponse({"detail": "invalid token"}, status_code=401)
-        rest = [(k, v) for k, v in request.query_params.multi_items() if k != "token"]
-        url = request.url.path + ("?" + urlencode(rest) if rest else "")
+            await JSONResponse({"detail": "invalid token"}, status_code=401)(scope, receive, send)
+            return
+        rest = [(k, v) for k, v in params if k != "token"]
+        url = scope["path"] + ("?" + urlencode(rest) if rest else "")
         resp = RedirectResponse(url, status_code=303)
         resp.set_cookie(
             COOKIE_NAME,
             token,
             httponly=True,
             samesite="strict",
-            secure=request.url.scheme == "https",
+            secure=scope.get("scheme") == "https",
             path="/",
             max_age=7 * 24 * 3600,
         )
-        return resp
+        await resp(scope, receive, send)
