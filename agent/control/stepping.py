@@ -28,7 +28,7 @@ class StepConfig:
 
 
 def short_term_goal(path_xy_m: np.ndarray, pose: Pose2D, lookahead_m: float) -> tuple[float, float] | None:
-    """The point ``lookahead_m`` of arc length along the path past the path point nearest the robot.
+    """The point ``lookahead_m`` of arc length along the path past the robot's projection onto it.
 
     Measuring along the path (not straight from the robot) keeps the short-term goal on the near side of a
     corner the path turns around. None for an empty path.
@@ -36,14 +36,22 @@ def short_term_goal(path_xy_m: np.ndarray, pose: Pose2D, lookahead_m: float) -> 
     if path_xy_m.shape[0] == 0:
         return None
     p = np.asarray(path_xy_m, dtype=np.float64)
-    k0 = int(np.argmin(np.hypot(p[:, 0] - pose.x_m, p[:, 1] - pose.y_m)))
-    left = lookahead_m
-    for a, b in zip(p[k0:-1], p[k0 + 1 :], strict=True):
-        seg = float(np.hypot(*(b - a)))
-        if seg >= left:
-            q = a + (b - a) * (left / seg)
+    if p.shape[0] == 1:
+        return float(p[0, 0]), float(p[0, 1])
+    a, b = p[:-1], p[1:]
+    ab = b - a
+    seg2 = np.maximum((ab**2).sum(axis=1), 1e-12)
+    r = np.array([pose.x_m, pose.y_m])
+    t = np.clip(((r - a) * ab).sum(axis=1) / seg2, 0.0, 1.0)
+    proj = a + t[:, None] * ab
+    k = int(np.argmin(((proj - r) ** 2).sum(axis=1)))
+    seg_len = np.sqrt(seg2)
+    left = lookahead_m + t[k] * seg_len[k]  # measured from the start of segment k
+    for s in range(k, len(seg_len)):
+        if seg_len[s] >= left:
+            q = a[s] + ab[s] * (left / seg_len[s])
             return float(q[0]), float(q[1])
-        left -= seg
+        left -= seg_len[s]
     return float(p[-1, 0]), float(p[-1, 1])
 
 

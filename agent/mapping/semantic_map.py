@@ -38,8 +38,9 @@ class MapConfig:
     """Grow when sensed points or the robot come closer than this to the edge."""
     grow_chunk_cells: int = 64
     """Growth pads in multiples of this many cells (64 = one transport tile)."""
-    pixel_stride: int = 4
-    """Use every n-th pixel in each direction of the depth image (4 -> 160x120 of 640x480)."""
+    pixel_stride: int = 0
+    """Use every n-th pixel in each direction of the depth image; 0 picks ``max(1, width // 160)`` (4 at
+    640x480: 160x120 points, enough for 5 cm cells within the 5 m range)."""
     max_range_m: float = 5.0
     """Ignore depth beyond this horizontal range (far depth is where pose error hurts most)."""
     obstacle_min_z_m: float = 0.08
@@ -200,6 +201,9 @@ class SemanticMap:
         self.mark_dirty(ii, jj)
         self.version += 1
 
+    def stride_for(self, intrinsics: CameraIntrinsics) -> int:
+        return self.config.pixel_stride if self.config.pixel_stride > 0 else max(1, intrinsics.width // 160)
+
     def integrate_depth(self, depth_m: np.ndarray, intrinsics: CameraIntrinsics, camera: CameraPose) -> None:
         """Fuse one depth frame: obstacles from the height band, explored floor, and free space along rays.
 
@@ -213,7 +217,7 @@ class SemanticMap:
                 f"{intrinsics.height} (expected (H, W))"
             )
         c = self.config
-        v, u = pixel_grid(intrinsics, c.pixel_stride)
+        v, u = pixel_grid(intrinsics, self.stride_for(intrinsics))
         pts = backproject(depth_m, v, u, intrinsics, camera)  # (h', w', 3)
         cx, cy = camera.x_m, camera.y_m
         dx = pts[..., 0] - cx
@@ -331,7 +335,7 @@ class SemanticMap:
     ) -> int:
         """Write a room-type detection onto the floor and surfaces seen inside its box. Returns cells set."""
         c = self.config
-        v, u = box_pixels(box_xyxy, intrinsics, c.pixel_stride)
+        v, u = box_pixels(box_xyxy, intrinsics, self.stride_for(intrinsics))
         pts = backproject(depth_m, v, u, intrinsics, camera)
         ok = np.isfinite(pts[:, 0])
         pts = pts[ok]
