@@ -52,7 +52,10 @@ async function showMissionLive(id) {
   const m = await getMission(id);
   if (S.shown !== id) return;
   S.missions.set(id, m);
+  // Items that arrived live while the detail was loading are kept (merged by key and stamp).
+  const live = [...tl.children].filter((n) => n.dataset.mission === id);
   tl.replaceChildren(...timelineFromDetail(m));
+  for (const n of live) insertByStamp(tl, n);
   renderHead();
 }
 
@@ -89,7 +92,7 @@ function onMission({ mission, event }) {
     if (ACTIVE.has(mission.status)) showMissionLive(mission.id);
     return;
   }
-  if (event) prepend(eventItem(event));
+  if (event) prepend(eventItem(event, mission.id));
   renderHead();
 }
 

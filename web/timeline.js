@@ -23,7 +23,9 @@ export function fmtTime(ns) {
 
 // Items are kept newest first by their stamp (ns, compared as BigInt: Number loses ns precision). Topics
 // travel on separate bus subscriptions, so a proposal can arrive after its verdict; ordering by stamp fixes it.
+// Each item has a unique key, so an item that arrives both live (SSE) and in a reloaded detail shows once.
 export function insertByStamp(list, node) {
+  if (node.dataset.key && list.querySelector(`[data-key="${CSS.escape(node.dataset.key)}"]`)) return;
   const stamp = BigInt(node.dataset.stamp || "0");
   for (const child of list.children) {
     if (BigInt(child.dataset.stamp || "0") < stamp) { list.insertBefore(node, child); return; }
@@ -31,14 +33,16 @@ export function insertByStamp(list, node) {
   list.append(node);
 }
 
-export function eventItem(ev) {
-  return el("li", { class: "ev", dataset: { kind: "event", event: ev.event, stamp: String(ev.stamp_ns) } },
+export function eventItem(ev, missionId) {
+  return el("li", { class: "ev", dataset: { kind: "event", event: ev.event, stamp: String(ev.stamp_ns),
+      mission: missionId, key: `ev:${missionId}:${ev.seq}` } },
     `${fmtTime(ev.stamp_ns)} · step ${ev.step} · `, el("b", {}, ev.event), ` → ${ev.status}`,
     ev.detail ? ` — ${ev.detail}` : "");
 }
 
 export function proposalItem(det) {
-  return el("li", { class: "card proposal", dataset: { kind: "proposal", det: det.det_id, stamp: String(det.stamp_ns) } },
+  return el("li", { class: "card proposal", dataset: { kind: "proposal", det: det.det_id, stamp: String(det.stamp_ns),
+      mission: det.mission_id, key: `det:${det.id}` } },
     el("div", { class: "noimg" }, `frame ${det.frame_id}`),
     el("div", {},
       el("div", { class: "title" }, el("span", { class: "pill proposal" }, "proposal"), ` ${det.label}`),
@@ -50,7 +54,8 @@ export function verdictItem(v) {
   const img = v.crop_url ? el("img", { src: v.crop_url, alt: "what the validator saw", loading: "lazy" })
     : el("div", { class: "noimg" }, "no crop");
   const verdictText = { agree: "agree", disagree: "disagree", missed: "missed", none: "none" }[v.verdict] || v.verdict;
-  return el("li", { class: `card verdict ${v.verdict}`, dataset: { kind: "verdict", verdict: v.verdict, stamp: String(v.stamp_ns) } },
+  return el("li", { class: `card verdict ${v.verdict}`, dataset: { kind: "verdict", verdict: v.verdict, stamp: String(v.stamp_ns),
+      mission: v.mission_id, key: `ver:${v.id}` } },
     img,
     el("div", {},
       el("div", { class: "title" }, el("span", { class: `pill ${v.verdict}` }, verdictText),
@@ -64,7 +69,7 @@ export function verdictItem(v) {
 // Build a timeline (newest first) from a stored mission detail.
 export function timelineFromDetail(m) {
   const items = [];
-  for (const ev of m.events) items.push(eventItem(ev));
+  for (const ev of m.events) items.push(eventItem(ev, m.id));
   for (const d of m.detections) if (d.kind === "target") items.push(proposalItem(d));
   for (const v of m.verdicts) if (v.verdict !== "none") items.push(verdictItem(v));
   const key = (n) => BigInt(n.dataset.stamp || "0");
