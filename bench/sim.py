@@ -115,32 +115,40 @@ def bench_steps(quick: bool) -> list[dict]:
 
 
 def bench_episodes(quick: bool) -> list[dict]:
+    """``random`` on 2 workers at the protocol resolution: with its default Stop probability, and with
+    ``stop_p=0`` so every episode uses its whole step budget (the worst case for throughput)."""
+    from agent.sim.episodes import get_episode
+
     rows = []
     for suite, split in (("robothor", "val"), ("pasture", "uncommon")):
-        n = 4 if quick else 12
-        with tempfile.TemporaryDirectory() as d:
-            # episodes are generated (and cached) first so the timing is the run itself
-            from agent.sim.episodes import get_episode
-
-            for i in range(n):
+        for stop_p in ("0.01", "0"):
+            n = 4 if quick else 12
+            for i in range(n):  # episodes are generated (and cached) first so the timing is the run itself
                 get_episode(suite, split, 0, i)
-            t0 = time.perf_counter()
-            s = run_bench(
-                BenchConfig(
-                    suite=suite, splits=[split], method="random", episodes=n, seed=0, workers=2, out_dir=d
-                ),
-                progress=False,
+            with tempfile.TemporaryDirectory() as d:
+                t0 = time.perf_counter()
+                cfg = BenchConfig(
+                    suite=suite,
+                    splits=[split],
+                    method="random",
+                    episodes=n,
+                    seed=0,
+                    workers=2,
+                    out_dir=d,
+                    options={"stop_p": stop_p},
+                )
+                s = run_bench(cfg, progress=False)
+                dt = time.perf_counter() - t0
+            rows.append(
+                {
+                    "suite": f"{suite}:{split}",
+                    "stop_p": float(stop_p),
+                    "episodes": n,
+                    "mean_steps": s["mean_steps"],
+                    "wall_s": dt,
+                    "episodes_per_hour": n / dt * 3600,
+                }
             )
-            dt = time.perf_counter() - t0
-        rows.append(
-            {
-                "suite": f"{suite}:{split}",
-                "episodes": n,
-                "mean_steps": s["mean_steps"],
-                "wall_s": dt,
-                "episodes_per_hour": n / dt * 3600,
-            }
-        )
     return rows
 
 
@@ -167,10 +175,14 @@ def main() -> None:
     for r in res["env"]:
         print(f"| {r['resolution']} | {r['steps_per_s']:.0f} |")
     print()
-    print("| suite (random, 2 workers, protocol resolution) | episodes | mean steps | episodes/hour |")
-    print("|---|---:|---:|---:|")
+    print(
+        "| suite (random, 2 workers, protocol resolution) | stop_p | episodes | mean steps | episodes/hour |"
+    )
+    print("|---|---:|---:|---:|---:|")
     for r in res["episodes"]:
-        print(f"| {r['suite']} | {r['episodes']} | {r['mean_steps']:.0f} | {r['episodes_per_hour']:.0f} |")
+        print(
+            f"| {r['suite']} | {r['stop_p']} | {r['episodes']} | {r['mean_steps']:.0f} | {r['episodes_per_hour']:.0f} |"
+        )
     text = json.dumps(res, indent=2)
     print(text)
     if a.json:
