@@ -6,7 +6,7 @@ suites (``SUITES``, ``parse_suite``, ``success_min_pixels``). Category names liv
 """
 
 from agent.sim.env import SimConfig, SimEnv, StepResult
-from agent.sim.episodes import Episode, episode_env, episode_field, get_episode, make_episode
+from agent.sim.episodes import Episode, episode_env, episode_field, get_episode, make_episode, random_start
 from agent.sim.frame import Action, Frame, InstanceMeta
 from agent.sim.generate import generate_scene
 from agent.sim.metrics import StopCheck, check_success, soft_spl, spl
@@ -43,6 +43,7 @@ __all__ = [
     "get_episode",
     "make_episode",
     "parse_suite",
+    "random_start",
     "soft_spl",
     "spl",
     "success_min_pixels",

@@ -147,6 +147,19 @@ def episode_env(ep: Episode, config: SimConfig | None = None) -> tuple[SimEnv, S
     return SimEnv(scene, cfg, ep.start, ep.start_tilt_rad), scene
 
 
+def random_start(scene: Scene, grid: OccupancyGrid | None = None, seed: int = 0) -> Pose2D:
+    """A random traversable pose in the scene's main free-space component (for demos and tools)."""
+    grid = grid if grid is not None else build_occupancy(scene)
+    ii, jj = np.nonzero(main_component(grid))
+    if ii.size == 0:
+        raise ValueError("scene has no traversable cell")
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(ii.size))
+    x, y = grid.cell_to_world(int(ii[k]), int(jj[k]))
+    yaw = math.radians(30.0 * int(rng.integers(12)))
+    return Pose2D(float(x), float(y), math.atan2(math.sin(yaw), math.cos(yaw)))
+
+
 def apply_edits(scene: Scene, removed_ids: list[int], added: list[dict]) -> Scene:
     drop = set(removed_ids)
     scene.instances = [i for i in scene.instances if i.id not in drop] + [

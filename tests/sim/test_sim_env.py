@@ -113,3 +113,13 @@ def test_actuation_noise_is_seeded():
             env.step(act)
     assert a.true_pose == b.true_pose
     assert a.x_m != pytest.approx(1.0 + 0.25 + 0.25 * math.cos(math.radians(30)), abs=1e-6)
+
+
+def test_random_start_is_traversable_and_seeded():
+    from agent.sim import generate_scene, random_start
+
+    scene = generate_scene(2)
+    a, b = random_start(scene, seed=4), random_start(scene, seed=4)
+    assert a == b
+    env = SimEnv(scene, SMALL, a)
+    assert env.grid.is_traversable(a.x_m, a.y_m)
