@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from PIL import Image
 
 torch = pytest.importorskip("torch")
 pytest.importorskip("transformers")
@@ -109,28 +110,32 @@ def test_owlv2_maps_padded_square_boxes_back_to_the_image(models, scene_frame) -
         nms_iou=1.0,
         max_detections=1000,
     )
-    prompts = Prompts(TargetSpec("Mug"), rooms=["LivingRoom"], objects=["AlarmClock"])
-    dets = init.detect(frame, prompts)
-    assert {d.label for d in dets} <= {"Mug", "LivingRoom", "AlarmClock"}
+    dets = init.detect(frame, Prompts(TargetSpec("Mug"), objects=["AlarmClock"]))
+    assert {d.label for d in dets} <= {"Mug", "AlarmClock"}
     # reference: transformers' own post-processing with the padded square as the target size, then clipped
-    queries = [["a photo of a mug", "a photo of a alarm clock", "a photo of a living room"]]
+    queries = [["a photo of a mug", "a photo of a alarm clock"]]
     enc = init.processor(
-        text=queries, images=frame.rgb, return_tensors="pt", padding="max_length", max_length=16
+        text=queries,
+        images=Image.fromarray(frame.rgb),
+        return_tensors="pt",
+        padding="max_length",
+        max_length=16,
     )
     with torch.inference_mode():
         out = init.model(**enc)
     res = init.processor.image_processor.post_process_object_detection(
         out, threshold=-1.0, target_sizes=[(160, 160)]
     )[0]
-    ref = res["boxes"].numpy().copy()[res["labels"].numpy() != 2]  # rooms keep one box each: compare objects
+    ref = res["boxes"].numpy().copy()
     ref[:, [0, 2]] = ref[:, [0, 2]].clip(0, 160)
     ref[:, [1, 3]] = ref[:, [1, 3]].clip(0, 120)
     ref = ref[(ref[:, 2] > ref[:, 0]) & (ref[:, 3] > ref[:, 1])]
-    ours = np.array(sorted(d.box_xyxy for d in dets if d.kind != "room")).reshape(-1, 4)
+    ours = np.array(sorted(d.box_xyxy for d in dets)).reshape(-1, 4)
     assert ours.shape == ref.shape and len(ours) > 0
     np.testing.assert_allclose(ours, np.array(sorted(map(tuple, ref))), atol=1e-3)
-    assert sum(d.kind == "room" for d in dets) <= 1
-    assert all(d.box_xyxy[3] <= 120 for d in dets)
+    # with a room prompted, the room keeps at most its single best query
+    with_room = init.detect(frame, Prompts(TargetSpec("Mug"), rooms=["LivingRoom"], objects=["AlarmClock"]))
+    assert sum(d.kind == "room" for d in with_room) <= 1
 
 
 @pytest.mark.parametrize("key", ["instructblip-t5", "instructblip-llama", "blip2"])

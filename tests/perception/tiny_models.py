@@ -14,6 +14,13 @@ WORDS = [
 ]  # fmt: skip
 
 
+def _seed() -> None:
+    """Random weights, but the same ones every run: the tests must not be flaky."""
+    import torch
+
+    torch.manual_seed(0)
+
+
 def wordpiece_tokenizer(tmp: Path):
     """A BERT WordPiece tokenizer keeping BERT's ids for [CLS] 101, [SEP] 102, '.' 1012 and '?' 1029,
     which GroundingDINO's phrase splitting relies on."""
@@ -30,6 +37,7 @@ def wordpiece_tokenizer(tmp: Path):
 
 
 def build_grounding_dino(out: Path) -> Path:
+    _seed()
     from transformers import (
         BertConfig,
         GroundingDinoConfig,
@@ -102,6 +110,7 @@ def _char_bpe(
 
 
 def build_owlv2(out: Path) -> Path:
+    _seed()
     from transformers import (
         CLIPTokenizer,
         Owlv2Config,
@@ -179,6 +188,7 @@ def _t5_tokenizer():
 
 
 def build_instructblip(out: Path, language_model: str = "t5") -> Path:
+    _seed()
     from transformers import (
         BlipImageProcessorPil,
         InstructBlipConfig,
@@ -254,6 +264,7 @@ def build_instructblip(out: Path, language_model: str = "t5") -> Path:
 
 
 def build_blip2(out: Path) -> Path:
+    _seed()
     from transformers import (
         Blip2Config,
         Blip2ForConditionalGeneration,
