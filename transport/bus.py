@@ -21,9 +21,10 @@ import atexit
 import logging
 import threading
 import time
+import weakref
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import zenoh
@@ -53,25 +54,30 @@ class TopicQoS:
     congestion: Literal["drop", "block"]
     """drop: the publisher drops under congestion (fresh telemetry matters more); block: it waits."""
     priority: Literal["high", "data", "low"]
-    cache: int
-    """Samples an advanced publisher keeps for late joiners; 0 = plain publisher."""
+    history: Literal["none", "latest", "cache"] = "none"
+    """What a late subscriber with history gets: nothing; the latest sample (answered by a queryable on the
+    same key, because an advanced publisher costs ~20-50 µs a put); or the advanced publisher's cache of the
+    last ``BusConfig.events_cache`` samples, with miss detection and recovery."""
     lossless: bool = False
-    """Never dropped from subscriber queues, and miss detection with recovery."""
+    """Never dropped from subscriber queues."""
     express: bool = False
     """Sent without batching, for latency."""
 
 
 QOS: dict[str, TopicQoS] = {
-    "state": TopicQoS("drop", "high", cache=1, express=True),
-    "map": TopicQoS("block", "data", cache=0),
-    "frontiers": TopicQoS("drop", "data", cache=0),
-    "detections": TopicQoS("block", "data", cache=0),
-    "verdicts": TopicQoS("block", "data", cache=0),
-    "path": TopicQoS("drop", "data", cache=0),
-    "camera": TopicQoS("drop", "low", cache=0),
-    "events": TopicQoS("block", "high", cache=-1, lossless=True),  # cache = BusConfig.events_cache
+    "state": TopicQoS("drop", "high", history="latest", express=True),
+    "map": TopicQoS("block", "data"),
+    "frontiers": TopicQoS("drop", "data"),
+    "detections": TopicQoS("block", "data"),
+    "verdicts": TopicQoS("block", "data"),
+    "path": TopicQoS("drop", "data"),
+    "camera": TopicQoS("drop", "low"),
+    "events": TopicQoS("block", "high", history="cache", lossless=True),
 }
-"""QoS per topic. Late joiners get state from the cache and the map from the snapshot queryable."""
+"""QoS per topic. Late joiners get state from the latest-value queryable, events from the advanced
+publisher's cache, and the map from the snapshot queryable (see ``MapFollower``)."""
+
+LATEST_TOPICS: tuple[str, ...] = tuple(t for t, q in QOS.items() if q.history == "latest")
 
 _PRIORITY = {
     "high": zenoh.Priority.INTERACTIVE_HIGH,
@@ -79,6 +85,18 @@ _PRIORITY = {
     "low": zenoh.Priority.DATA_LOW,
 }
 _CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionControl.BLOCK}
+
+
+def _latest_selectors(key_expr: str) -> list[str]:
+    """Keys to query for the latest value of each ``latest`` topic that ``key_expr`` can match.
+
+    Only those topics' queryables are asked, never ``goal`` or ``estop`` (a get on ``drnav/**`` would reach
+    them too).
+    """
+    parts = key_expr.split("/")
+    robot = parts[1] if len(parts) == 3 and parts[1] != "**" else "*"
+    ke = zenoh.KeyExpr(key_expr)
+    return [f"drnav/{robot}/{t}" for t in LATEST_TOPICS if ke.intersects(f"drnav/{robot}/{t}")]
 
 
 class BusHandle:
@@ -199,6 +217,41 @@ class _Latest:
             self.path = msg
 
 
+def _close_at_exit(bus: Bus) -> None:
+    """Close the bus when the interpreter exits, even if its owner forgot to.
+
+    zenoh-python runs callbacks on non-daemon Python threads, and the interpreter joins those *before* running
+    ``atexit`` handlers: an open session would hang the exit. ``threading._register_atexit`` (what
+    ``concurrent.futures`` uses) runs before that join. A weak reference keeps the hook from holding the bus.
+    """
+    ref = weakref.ref(bus)
+
+    def hook() -> None:
+        b = ref()
+        if b is not None:
+            b.close()
+
+    register = getattr(threading, "_register_atexit", None)
+    try:
+        if register is None:
+            raise RuntimeError("no threading._register_atexit")
+        register(hook)
+    except RuntimeError:  # interpreter already shutting down, or another Python: fall back
+        atexit.register(hook)
+
+
+@dataclass
+class _Route:
+    """Everything publish() needs for one (robot, message type), resolved once."""
+
+    key: str
+    pub: Any
+    latest: _Latest
+    keep_last: bool
+    seq: int = 0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
 class Bus:
     """One Zenoh session speaking drnav messages. Use as a context manager or call ``close()``."""
 
@@ -208,13 +261,16 @@ class Bus:
         self._lock = threading.RLock()
         self._closing = False
         self._publishers: dict[str, Any] = {}
-        self._key_locks: dict[str, threading.Lock] = {}
+        self._latest_qbls: dict[str, Any] = {}
+        self._last_frame: dict[str, bytes] = {}
+        self._routes: dict[tuple[str, type[WireMessage]], _Route] = {}
+        self._parsed: dict[str, keys.ParsedKey | str] = {}
         self._seq: dict[str, int] = {}
         self._handles: list[BusHandle] = []
         self._latest: dict[str, _Latest] = {}
         self._stats = StatsRecorder()
         self._limiter = LogLimiter(log, self.config.log_interval_s)
-        atexit.register(self.close)
+        _close_at_exit(self)
 
     # ------------------------------------------------------------ lifecycle
 
@@ -240,6 +296,8 @@ class Bus:
             self._closing = True
             handles, self._handles = list(self._handles), []
             publishers, self._publishers = list(self._publishers.values()), {}
+            publishers += list(self._latest_qbls.values())
+            self._latest_qbls = {}
         for h in reversed(handles):
             h.close()
         for pub in publishers:
@@ -251,7 +309,6 @@ class Bus:
             self._session.close()
         except Exception as e:
             log.debug("session close failed: %s", e)
-        atexit.unregister(self.close)
 
     def __enter__(self) -> Bus:
         return self
@@ -290,24 +347,32 @@ class Bus:
             "express": qos.express,
             "reliability": zenoh.Reliability.RELIABLE,
         }
-        if qos.cache:
-            depth = self.config.events_cache if qos.cache < 0 else qos.cache
+        if qos.history == "cache":
             pub = zext.declare_advanced_publisher(
                 self._session,
                 key,
-                cache=zext.CacheConfig(depth),
-                sample_miss_detection=(
-                    zext.MissDetectionConfig(heartbeat=None, sporadic_heartbeat=self.config.heartbeat_s)
-                    if qos.lossless
-                    else None
+                cache=zext.CacheConfig(self.config.events_cache),
+                sample_miss_detection=zext.MissDetectionConfig(
+                    heartbeat=None, sporadic_heartbeat=self.config.heartbeat_s
                 ),
                 publisher_detection=True,
                 **common,
             )
         else:
             pub = self._session.declare_publisher(key, **common)
+        if qos.history == "latest":
+            self._latest_qbls[key] = self._session.declare_queryable(key, self._latest_responder(key))
         self._publishers[key] = pub
         return pub
+
+    def _latest_responder(self, key: str) -> Callable[[zenoh.Query], None]:
+        def on_query(query: zenoh.Query) -> None:
+            with query:
+                data = self._last_frame.get(key)
+                if data is not None and not self._closing:
+                    query.reply(key, data)
+
+        return on_query
 
     def _stamp(self, robot_id: str, key: str, msg: WireMessage) -> WireMessage:
         keys.validate_robot_id(robot_id)
@@ -318,29 +383,54 @@ class Bus:
             self._seq[key] = max(seq, self._seq.get(key, 0))
         return msg.model_copy(update={"robot_id": robot_id, "seq": seq})
 
+    def _route(self, robot_id: str, cls: type[WireMessage]) -> _Route:
+        """Validate once per (robot, message type) and keep what publishing there needs."""
+        topic = messages.topic_of(cls)
+        key = keys.topic_key(robot_id, topic)
+        with self._lock:
+            self._check_open()
+            route = self._routes.get((robot_id, cls))
+            if route is None:
+                route = _Route(
+                    key=key,
+                    pub=self._publisher(key, topic),
+                    latest=self._latest.setdefault(robot_id, _Latest()),
+                    keep_last=key in self._latest_qbls,
+                    seq=self._seq.get(key, 0),
+                )
+                self._routes[(robot_id, cls)] = route
+        return route
+
     def publish(self, robot_id: str, msg: WireMessage) -> WireMessage | None:
         """Publish a telemetry message on its topic; returns it as sent (seq, robot_id), None if closed."""
-        topic = messages.topic_of(msg)
-        key = keys.topic_key(robot_id, topic)
-        sent = self._stamp(robot_id, key, msg)
-        data = codec.encode(sent)
-        if len(data) > self.config.max_payload_bytes:
-            raise ValueError(f"{type(msg).__name__} of {len(data)} bytes exceeds max_payload_bytes")
-        with self._lock:
+        route = self._routes.get((robot_id, type(msg)))
+        if route is None:
             if self._closing:
-                log.debug("publish on %s after close ignored", key)
                 return None
-            pub = self._publisher(key, topic)
-            lock = self._key_locks.setdefault(key, threading.Lock())
-            latest = self._latest.setdefault(robot_id, _Latest())
-        with lock:
             try:
-                pub.put(data)
+                route = self._route(robot_id, type(msg))
+            except BusClosedError:
+                return None
+        if msg.robot_id and msg.robot_id != robot_id:
+            raise ValueError(f"message is about robot {msg.robot_id!r} but is sent as {robot_id!r}")
+        with route.lock:
+            seq = msg.seq or route.seq + 1
+            route.seq = max(route.seq, seq)
+            sent = msg.model_copy(update={"robot_id": robot_id, "seq": seq})
+            data = codec.encode(sent)
+            if len(data) > self.config.max_payload_bytes:
+                raise ValueError(f"{type(msg).__name__} of {len(data)} bytes exceeds max_payload_bytes")
+            if self._closing:
+                return None
+            try:
+                route.pub.put(data)
             except Exception as e:  # the session closed under us
                 if self._closing:
                     return None
-                raise BusClosedError(f"publish on {key} failed: {e}") from e
-            latest.record(sent)
+                raise BusClosedError(f"publish on {route.key} failed: {e}") from e
+            route.latest.record(sent)
+            if route.keep_last:
+                self._last_frame[route.key] = data
         self._stats.published()
         return sent
 
@@ -365,14 +455,15 @@ class Bus:
     ) -> BusHandle:
         """Deliver decoded messages on ``key_expr`` (``drnav/*/state``, ``drnav/sim-0/**``) to ``callback``.
 
-        ``history``: fetch what publishers cached (last state, recent events) on joining. None (default)
-        means yes when the key expression can match ``state`` or ``events``.
+        ``history``: on joining, also deliver the latest state and the cached recent events of publishers
+        already running. None (default) means yes when the key expression can match ``state`` or ``events``.
         """
         keys.validate_key_expr(key_expr)
         self._check_open()
+        ke = zenoh.KeyExpr(key_expr)
         if history is None:
-            history = any(zenoh.KeyExpr(key_expr).intersects(f"drnav/*/{t}") for t in ("state", "events"))
-        lossless = zenoh.KeyExpr(key_expr).intersects("drnav/*/events")
+            history = any(ke.intersects(f"drnav/*/{t}") for t in ("state", "events"))
+        lossless = ke.intersects("drnav/*/events")
         worker = _Worker(
             f"drnav-sub:{key_expr}",
             queue_size or self.config.queue_size,
@@ -380,30 +471,47 @@ class Bus:
             lambda item: self._stats.dropped_queue(item[0]),
         )
         handle = BusHandle(key_expr, [], worker)
+        live_keys: set[str] = set()
 
         def on_sample(sample: zenoh.Sample) -> None:
             if worker.closing or sample.kind != zenoh.SampleKind.PUT:
                 return
             key = str(sample.key_expr)
-            self._stats.received(key)
-            if len(sample.payload) > self.config.max_payload_bytes:
-                self._drop(key, "oversized", f"payload of {len(sample.payload)} bytes")
-                return
-            worker.push((key, sample.payload.to_bytes()), droppable=not key.endswith("/events"))
+            live_keys.add(key)
+            self._accept(worker, key, sample.payload)
 
-        if history or lossless:
+        if lossless:
+            # Events: the advanced subscriber fetches the publishers' caches (history) and recovers misses.
             sub = zext.declare_advanced_subscriber(
                 self._session,
                 key_expr,
                 on_sample,
                 history=zext.HistoryConfig(detect_late_publishers=True) if history else None,
-                recovery=zext.RecoveryConfig(periodic_queries=None, heartbeat=True) if lossless else None,
+                recovery=zext.RecoveryConfig(periodic_queries=None, heartbeat=True),
             )
             miss = sub.sample_miss_listener(lambda m: self._on_miss(key_expr, m))
             handle._undeclare += [miss, sub]
         else:
             handle._undeclare.append(self._session.declare_subscriber(key_expr, on_sample))
+        if history:
+            for selector in _latest_selectors(key_expr):
+
+                def on_reply(reply: zenoh.Reply) -> None:
+                    if worker.closing or reply.ok is None:
+                        return
+                    key = str(reply.ok.key_expr)
+                    if key not in live_keys:  # a live sample is newer than the stored one
+                        self._accept(worker, key, reply.ok.payload)
+
+                self._session.get(selector, on_reply, timeout=self.config.request_timeout_s)
         return self._add(handle)
+
+    def _accept(self, worker: _Worker, key: str, payload: zenoh.ZBytes) -> None:
+        self._stats.received(key)
+        if len(payload) > self.config.max_payload_bytes:
+            self._drop(key, "oversized", f"payload of {len(payload)} bytes")
+            return
+        worker.push((key, payload.to_bytes()), droppable=not key.endswith("/events"))
 
     def _on_miss(self, key_expr: str, miss: Any) -> None:
         self._stats.missed(int(miss.nb))
@@ -413,11 +521,25 @@ class Bus:
         self._stats.dropped_decode(key, reason)
         self._limiter.warn(key, f"bad payload ({reason})", detail)
 
+    def _parse_key(self, key: str) -> keys.ParsedKey | str:
+        """ParsedKey, or the reason the key is not a drnav topic key (cached: keys repeat)."""
+        parsed = self._parsed.get(key)
+        if parsed is None:
+            try:
+                parsed = keys.parse_key(key)
+                if not parsed.is_topic:
+                    parsed = f"{parsed.channel!r} is not a topic"
+            except ValueError as e:
+                parsed = str(e)
+            if len(self._parsed) > 10_000:  # many distinct bad keys: do not grow without bound
+                self._parsed.clear()
+            self._parsed[key] = parsed
+        return parsed
+
     def _decode_for(self, key: str, payload: bytes) -> tuple[str, WireMessage] | None:
-        try:
-            parsed = keys.parse_key(key)
-        except ValueError as e:
-            self._drop(key, "bad_key", str(e))
+        parsed = self._parse_key(key)
+        if isinstance(parsed, str):
+            self._drop(key, "bad_key", parsed)
             return None
         try:
             msg = codec.decode(payload, max_bytes=self.config.max_payload_bytes)

@@ -2,13 +2,15 @@
 
 A frame is::
 
-    b"DRN1" | u32 header_len (big-endian) | header: UTF-8 JSON object | blob 0 | blob 1 | ...
+    b"DRN1" | u8 schema_len | schema (ASCII) | u32 header_len (big-endian) | header: UTF-8 JSON | blob 0 | ...
 
-The header is the message's JSON (``schema`` first-class, aliases as on the wire) in which every ``bytes``
-field is replaced by ``null`` and listed in the reserved top-level entry ``"$blobs"`` as ``[path, length]``
-(``path`` the list of keys and indices leading to the field). Blobs follow in that order. Binary data is never
-base64-encoded. The map stream's tile encoder and decoder live in ``transport.mapstream`` and are re-exported
-here (``codec.MapStreamEncoder``, ``codec.MapStreamDecoder``).
+The schema string (``drnav.RobotState/1``) sits in the envelope too, so a receiver picks the message type before
+parsing anything, and messages without binary fields are parsed and validated in one pass by pydantic's Rust
+core. The header is the message's JSON with the wire field names (``schema``, not ``schema_``). For a message
+with ``bytes`` fields, each of them is ``null`` in the header and listed in the reserved top-level entry
+``"$blobs"`` as ``[path, length]`` (``path`` the list of keys and indices leading to the field); the blobs
+follow in that order. Binary data is never base64-encoded. The map stream's tile encoder and decoder live in
+``transport.mapstream`` and are re-exported here (``codec.MapStreamEncoder``, ``codec.MapStreamDecoder``).
 
 ``decode`` raises ``DecodeError`` (a ``ValueError``) with a ``reason`` of ``oversized``, ``not_frame``,
 ``bad_json``, ``unknown_schema`` or ``invalid``; the bus counts those per reason and key.
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import json
 import struct
+from functools import cache
 from typing import Any, Literal
 
 import cv2
@@ -33,7 +36,7 @@ MAGIC = b"DRN1"
 DEFAULT_MAX_BYTES = 64 * 1024 * 1024
 """Largest frame ``decode`` accepts by default, bytes."""
 
-_HDR = struct.Struct(">4sI")
+_LEN = struct.Struct(">I")
 _MAX_HEADER_BYTES = 32 * 1024 * 1024
 
 DecodeReason = Literal["oversized", "not_frame", "bad_json", "unknown_schema", "invalid"]
@@ -48,6 +51,12 @@ class DecodeError(ValueError):
 
 
 # ------------------------------------------------------------------ framing
+
+
+@cache
+def _has_blobs(cls: type[WireMessage]) -> bool:
+    """Whether a message type can carry ``bytes`` anywhere (those take the slower, blob-aware path)."""
+    return '"binary"' in json.dumps(cls.model_json_schema())
 
 
 def _strip_blobs(obj: Any, path: list[str | int], blobs: list[tuple[list[str | int], bytes]]) -> Any:
@@ -71,16 +80,27 @@ def _strip_blobs(obj: Any, path: list[str | int], blobs: list[tuple[list[str | i
     return obj
 
 
+def pack_frame(schema: str, header: bytes, blobs: list[bytes] | tuple[bytes, ...] = ()) -> bytes:
+    """Assemble a frame from its parts (``encode`` does this; tests use it to build bad frames)."""
+    tag = schema.encode("ascii")
+    if len(tag) > 255:
+        raise ValueError("schema string longer than 255 bytes")
+    return b"".join([MAGIC, bytes([len(tag)]), tag, _LEN.pack(len(header)), header, *blobs])
+
+
 def encode(msg: WireMessage) -> bytes:
     """Serialise a message to one frame: JSON header, then its ``bytes`` fields as raw blobs."""
-    if not isinstance(msg, WireMessage) or not type(msg).SCHEMA:
-        raise TypeError(f"expected a drnav wire message, got {type(msg).__name__}")
+    cls = type(msg)
+    if not isinstance(msg, WireMessage) or not cls.SCHEMA:
+        raise TypeError(f"expected a drnav wire message, got {cls.__name__}")
+    if not _has_blobs(cls):
+        return pack_frame(cls.SCHEMA, msg.model_dump_json(by_alias=True).encode("utf-8"))
     blobs: list[tuple[list[str | int], bytes]] = []
     header = _strip_blobs(msg.model_dump(mode="python", by_alias=True), [], blobs)
     if blobs:
         header["$blobs"] = [[p, len(b)] for p, b in blobs]
     head = json.dumps(header, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
-    return b"".join([_HDR.pack(MAGIC, len(head)), head, *(b for _, b in blobs)])
+    return pack_frame(cls.SCHEMA, head, [b for _, b in blobs])
 
 
 def _set_path(obj: Any, path: list[Any], value: bytes) -> None:
@@ -106,35 +126,65 @@ def _child(node: Any, step: Any) -> Any:
     raise DecodeError("invalid", f"blob path step {step!r} not found")
 
 
-def split_frame(payload: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[dict[str, Any], int]:
-    """Check a frame's envelope and parse its JSON header; returns (header, offset of the first blob)."""
-    if len(payload) > max_bytes:
-        raise DecodeError("oversized", f"payload of {len(payload)} bytes exceeds the limit of {max_bytes}")
-    if len(payload) < _HDR.size:
-        raise DecodeError("not_frame", f"payload of {len(payload)} bytes is too short for a drnav frame")
-    magic, head_len = _HDR.unpack_from(payload, 0)
-    if magic != MAGIC:
-        raise DecodeError("not_frame", f"payload does not start with {MAGIC!r} (got {bytes(magic)!r})")
-    end = _HDR.size + head_len
-    if head_len > _MAX_HEADER_BYTES or end > len(payload):
-        raise DecodeError("not_frame", f"header length {head_len} exceeds the payload ({len(payload)} bytes)")
+def split_frame(payload: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[str, bytes, int]:
+    """Check a frame's envelope; returns (schema, header JSON bytes, offset of the first blob)."""
+    n = len(payload)
+    if n > max_bytes:
+        raise DecodeError("oversized", f"payload of {n} bytes exceeds the limit of {max_bytes}")
+    if n < 9 or payload[:4] != MAGIC:
+        raise DecodeError("not_frame", f"payload of {n} bytes does not start with a {MAGIC!r} envelope")
+    tag_end = 5 + payload[4]
+    if tag_end + 4 > n:
+        raise DecodeError("not_frame", f"schema tag runs past the payload ({n} bytes)")
     try:
-        header = json.loads(bytes(payload[_HDR.size : end]).decode("utf-8"))
+        schema = payload[5:tag_end].decode("ascii")
+    except UnicodeDecodeError:
+        raise DecodeError("not_frame", "schema tag is not ASCII") from None
+    (head_len,) = _LEN.unpack_from(payload, tag_end)
+    end = tag_end + 4 + head_len
+    if head_len > _MAX_HEADER_BYTES or end > n:
+        raise DecodeError("not_frame", f"header length {head_len} exceeds the payload ({n} bytes)")
+    return schema, payload[tag_end + 4 : end], end
+
+
+def parse_header(payload: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> dict[str, Any]:
+    """The frame's JSON header as a dict (for tools and tests; ``decode`` validates it)."""
+    _, head, _ = split_frame(payload, max_bytes=max_bytes)
+    try:
+        header = json.loads(head.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
         raise DecodeError("bad_json", f"header is not valid JSON: {e}") from None
     if not isinstance(header, dict):
         raise DecodeError("bad_json", f"header is a JSON {type(header).__name__}, expected an object")
-    return header, end
+    return header
+
+
+def _invalid(cls: type[WireMessage], e: ValidationError) -> DecodeError:
+    first = e.errors()[0]
+    if first.get("type") == "json_invalid":
+        return DecodeError("bad_json", f"header is not valid JSON: {first.get('msg')}")
+    if not first.get("loc") and first.get("type") in ("model_type", "model_attributes_type", "dict_type"):
+        return DecodeError("bad_json", "header is not a JSON object")
+    where = ".".join(str(p) for p in first.get("loc", ()))
+    return DecodeError("invalid", f"{cls.__name__}: {where}: {first.get('msg')}")
 
 
 def decode(payload: bytes | bytearray | memoryview, *, max_bytes: int = DEFAULT_MAX_BYTES) -> WireMessage:
     """Parse and validate one frame into its message; ``DecodeError`` for anything that is not one."""
     data = bytes(payload)
-    header, offset = split_frame(data, max_bytes=max_bytes)
-    schema = header.get("schema")
-    spec = REGISTRY.get(schema) if isinstance(schema, str) else None
+    schema, head, offset = split_frame(data, max_bytes=max_bytes)
+    spec = REGISTRY.get(schema)
     if spec is None:
         raise DecodeError("unknown_schema", f"unknown message schema {schema!r}")
+    cls = spec.cls
+    if not _has_blobs(cls):
+        if offset != len(data):
+            raise DecodeError("invalid", f"{len(data) - offset} trailing bytes after the header")
+        try:
+            return cls.model_validate_json(head, strict=True)
+        except ValidationError as e:
+            raise _invalid(cls, e) from None
+    header = parse_header(data, max_bytes=max_bytes)
     table = header.pop("$blobs", [])
     if not isinstance(table, list):
         raise DecodeError("invalid", "'$blobs' must be a list")
@@ -149,11 +199,9 @@ def decode(payload: bytes | bytearray | memoryview, *, max_bytes: int = DEFAULT_
     if offset != len(data):
         raise DecodeError("invalid", f"{len(data) - offset} trailing bytes after the last blob")
     try:
-        return spec.cls.model_validate(header, strict=True)
+        return cls.model_validate(header, strict=True)
     except ValidationError as e:
-        first = e.errors()[0]
-        where = ".".join(str(p) for p in first.get("loc", ()))
-        raise DecodeError("invalid", f"{spec.cls.__name__}: {where}: {first.get('msg')}") from None
+        raise _invalid(cls, e) from None
 
 
 def to_display(msg: WireMessage) -> dict[str, Any]:
@@ -208,6 +256,8 @@ __all__ = [
     "encode",
     "encode_jpeg",
     "encode_tile",
+    "pack_frame",
+    "parse_header",
     "split_frame",
     "to_display",
 ]

@@ -19,13 +19,13 @@ def _bad_payloads(topic: str, rng: random.Random) -> list[tuple[str, bytes]]:
     """(expected reason, payload) pairs of every kind of bad input for one topic."""
     good = next(m for m in sample_messages() if type(m) is messages.TOPICS[topic])
     frame = codec.encode(good)
-    header, offset = codec.split_frame(frame)
+    header = codec.parse_header(frame)
+    _, _, offset = codec.split_frame(frame)
     other_topic = "path" if topic != "path" else "state"
     wrong_type = codec.encode(next(m for m in sample_messages() if type(m) is messages.TOPICS[other_topic]))
 
-    def reframe(h: dict, blobs: bytes = frame[offset:]) -> bytes:
-        head = json.dumps(h).encode()
-        return codec.MAGIC + len(head).to_bytes(4, "big") + head + blobs
+    def reframe(h: dict, schema: str = good.SCHEMA, blobs: bytes = frame[offset:]) -> bytes:
+        return codec.pack_frame(schema, json.dumps(h).encode(), [blobs])
 
     required = [n for n, f in type(good).model_fields.items() if f.is_required()]
     missing = dict(header)
@@ -36,10 +36,17 @@ def _bad_payloads(topic: str, rng: random.Random) -> list[tuple[str, bytes]]:
     return [
         ("not_frame", bytes(rng.getrandbits(8) for _ in range(rng.randint(0, 64)))),
         ("not_frame", b'{"schema": "' + good.SCHEMA.encode() + b'"}'),  # bare JSON, no frame
-        ("bad_json", codec.MAGIC + b"\x00\x00\x00\x06{trunc"),
-        ("not_frame", frame[: len(frame) // 2] if offset > len(frame) // 2 else frame[: offset - 3]),
-        ("unknown_schema", reframe({**header, "schema": good.SCHEMA.replace("/1", "/2")})),
-        ("unknown_schema", reframe({**header, "schema": "drnav.Bogus/1"})),
+        ("bad_json", codec.pack_frame(good.SCHEMA, b"{trunc")),
+        ("not_frame", frame[: offset - 3]),  # truncated inside the header
+        (
+            "unknown_schema",
+            reframe({**header, "schema": good.SCHEMA.replace("/1", "/2")}, good.SCHEMA.replace("/1", "/2")),
+        ),
+        ("unknown_schema", reframe({**header, "schema": "drnav.Bogus/1"}, "drnav.Bogus/1")),
+        (
+            "invalid",
+            reframe({**header, "schema": good.SCHEMA.replace("/1", "/2")}),
+        ),  # envelope and header disagree
         ("invalid", reframe(missing)),
         ("invalid", reframe({**header, "seq": -5})),
         ("invalid", wrong_type),  # a well-formed message on the wrong topic
@@ -79,7 +86,7 @@ def test_fuzzed_payloads_on_every_topic_leave_the_subscriber_alive_and_counting(
     assert stats.dropped_decode == total_bad and stats.delivered == len(good)
     assert stats.decode_reasons == {**sent_bad, "bad_key": 2}
     for topic in keys.TOPICS:
-        assert stats.per_key[keys.topic_key("sim-0", topic)].dropped_decode == 22
+        assert stats.per_key[keys.topic_key("sim-0", topic)].dropped_decode == 24
     warnings = [r for r in caplog.records if r.levelno == logging.WARNING and "dropped" in r.getMessage()]
     kinds_per_key = {
         (r.getMessage().split(" on ")[1].split(":")[0], r.getMessage().split(" on ")[0]) for r in warnings

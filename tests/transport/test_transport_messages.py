@@ -47,8 +47,9 @@ def test_frame_round_trip_is_exact_and_binary_is_not_base64(msg: messages.WireMe
     data = codec.encode(msg)
     back = codec.decode(data)
     assert back == msg
-    header, offset = codec.split_frame(data)
-    assert header["schema"] == msg.SCHEMA
+    header = codec.parse_header(data)
+    schema, _, offset = codec.split_frame(data)
+    assert header["schema"] == schema == msg.SCHEMA
     # Binary fields are null in the JSON header and follow it raw.
     blob_total = sum(size for _, size in header.get("$blobs", []))
     assert len(data) - offset == blob_total
@@ -60,7 +61,7 @@ def test_frame_round_trip_is_exact_and_binary_is_not_base64(msg: messages.WireMe
 
 def test_header_is_readable_json_with_the_wire_field_names() -> None:
     data = codec.encode(messages.RobotState(x_m=1.0, y_m=2.0, yaw_rad=0.5, robot_id="sim-0", seq=3))
-    header, _ = codec.split_frame(data)
+    header = codec.parse_header(data)
     assert header["schema"] == "drnav.RobotState/1" and header["seq"] == 3 and header["robot_id"] == "sim-0"
     assert "schema_" not in header
 
@@ -85,8 +86,8 @@ def test_models_are_strict_and_bounded() -> None:
 
 
 def _frame(header: dict, blobs: bytes = b"") -> bytes:
-    head = json.dumps(header).encode()
-    return codec.MAGIC + len(head).to_bytes(4, "big") + head + blobs
+    schema = header.get("schema", "drnav.RobotState/1") if isinstance(header, dict) else "drnav.RobotState/1"
+    return codec.pack_frame(schema, json.dumps(header).encode(), [blobs])
 
 
 @pytest.mark.parametrize(
@@ -94,16 +95,24 @@ def _frame(header: dict, blobs: bytes = b"") -> bytes:
     [
         (b"", "not_frame"),
         (b'{"schema": "drnav.RobotState/1"}', "not_frame"),
-        (codec.MAGIC + b"\x00\x00\x00\x05{bad}", "bad_json"),
-        (codec.MAGIC + b"\xff\xff\xff\xff", "not_frame"),
+        (codec.pack_frame("drnav.RobotState/1", b"{bad}"), "bad_json"),
+        (codec.pack_frame("drnav.MapUpdate/1", b"{bad}"), "bad_json"),
+        (codec.MAGIC + b"\x12drnav.RobotState/1\xff\xff\xff\xff", "not_frame"),
+        (codec.MAGIC + b"\xffdrnav", "not_frame"),
         (_frame([1, 2]), "bad_json"),  # type: ignore[arg-type]
         (_frame({"schema": "drnav.RobotState/2", "x_m": 0, "y_m": 0, "yaw_rad": 0}), "unknown_schema"),
         (_frame({"schema": "drnav.Nope/1"}), "unknown_schema"),
-        (_frame({"x_m": 0}), "unknown_schema"),
+        (_frame({"x_m": 0}), "invalid"),  # the envelope says RobotState, the header lacks its schema
         (_frame({"schema": "drnav.RobotState/1", "x_m": 0}), "invalid"),
         (_frame({"schema": "drnav.RobotState/1", "x_m": "1", "y_m": 0, "yaw_rad": 0}), "invalid"),
         (_frame({"schema": "drnav.RobotState/1", "x_m": 0, "y_m": 0, "yaw_rad": 0, "extra": 1}), "invalid"),
         (_frame({"schema": "drnav.RobotState/1", "x_m": 0, "y_m": 0, "yaw_rad": 0}, b"junk"), "invalid"),
+        (
+            codec.pack_frame(
+                "drnav.Path/1", b'{"schema": "drnav.RobotState/1", "x_m": 0, "y_m": 0, "yaw_rad": 0}'
+            ),
+            "invalid",
+        ),
         (
             _frame({"schema": "drnav.EStopReply/1", "estop": True, "$blobs": [[["estop"], 1]]}, b"x"),
             "invalid",

@@ -1,0 +1,388 @@
+"""Transport benchmark: two processes on loopback, drnav bus against raw Zenoh in the same run.
+
+    .venv/bin/python bench/transport.py [--quick] [--json out.json]
+
+Measures
+- RobotState round trip (publish -> peer's subscription -> peer re-publishes -> our subscription), and the same
+  bytes through a raw Zenoh put/subscriber echo; p50/p99, one way = round trip / 2.
+- Request/reply (``bus.request`` against a raw ``session.get`` with the same payloads).
+- MapUpdate keyframes and tile deltas for 480x480 and 2000x2000 grids: bytes, encode time, end-to-end latency
+  (encode, send, peer decodes the PNG tiles into its grid, peer acks), and the raw Zenoh round trip of the same
+  bytes.
+- A synthetic exploration that grows its map: bytes/s of the tile-delta stream (with its periodic and growth
+  keyframes) against sending a full frame every update. The peer rebuilds the grid and reports its checksum.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import queue
+import socket
+import subprocess
+import sys
+import time
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from transport import Bus, BusConfig, MapStreamDecoder, MapStreamEncoder, codec, messages  # noqa: E402
+
+A, B = "bench-a", "bench-b"  # our robot id, the peer's
+RAW = "bench/raw"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+# ---------------------------------------------------------------- the peer process
+
+
+def child(port: int) -> int:
+    with Bus(BusConfig.agent(port)) as bus:
+        raw = bus._session  # the raw baseline shares the same Zenoh session (and link)
+        dec = MapStreamDecoder()
+
+        def on_state(rid: str, msg: messages.WireMessage) -> None:
+            bus.publish(B, msg.model_copy(update={"seq": 0, "robot_id": ""}))
+
+        def on_map(rid: str, msg: messages.WireMessage) -> None:
+            assert isinstance(msg, messages.MapUpdate)
+            t0 = time.perf_counter()
+            res = dec.apply(msg)
+            apply_ms = (time.perf_counter() - t0) * 1e3
+            crc = zlib.crc32(dec.cells.tobytes()) if dec.cells is not None else 0
+            crc = zlib.crc32(dec.room.tobytes(), crc) if dec.room is not None else crc
+            data = {"seq": msg.seq, "apply_ms": apply_ms, "exact": not res.needs_keyframe, "crc": crc}
+            bus.publish(
+                B, messages.MissionEvent(mission_id="bench", event="map-ack", status="exploring", data=data)
+            )
+
+        bus.subscribe(f"drnav/{A}/state", on_state, queue_size=1024, history=False)
+        bus.subscribe(f"drnav/{A}/map", on_map, queue_size=1024, history=False)
+        bus.serve(B, "estop", lambda req: messages.EStopReply(estop=req.engage))
+        pong = raw.declare_publisher(f"{RAW}/pong")
+        subs = [
+            raw.declare_subscriber(f"{RAW}/ping", lambda s: pong.put(s.payload.to_bytes())),
+            raw.declare_subscriber(f"{RAW}/map", lambda s: pong.put(b"ack")),
+        ]
+        reply_bytes = codec.encode(messages.EStopReply(estop=True, robot_id=B, seq=1))
+
+        def on_query(q) -> None:
+            with q:
+                q.payload.to_bytes()
+                q.reply(f"{RAW}/q", reply_bytes)
+
+        subs.append(raw.declare_queryable(f"{RAW}/q", on_query))
+        print("READY", flush=True)
+        sys.stdin.readline()  # the parent closes our stdin when done
+        for s in subs:
+            s.undeclare()
+    return 0
+
+
+# ---------------------------------------------------------------- measurements
+
+
+def pct(xs: list[float]) -> dict[str, float]:
+    a = np.asarray(xs)
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "n": len(xs)}
+
+
+class Echo:
+    """Waits for the peer's answers: drnav messages and raw pongs."""
+
+    def __init__(self, bus: Bus) -> None:
+        self.states: queue.Queue = queue.Queue()
+        self.acks: queue.Queue = queue.Queue()
+        self.raw: queue.Queue = queue.Queue()
+        bus.subscribe(f"drnav/{B}/state", lambda rid, m: self.states.put(time.perf_counter()), history=False)
+        bus.subscribe(
+            f"drnav/{B}/events", lambda rid, m: self.acks.put((time.perf_counter(), m)), history=False
+        )
+        self._sub = bus._session.declare_subscriber(
+            f"{RAW}/pong", lambda s: self.raw.put(time.perf_counter())
+        )
+
+
+def bench_state(bus: Bus, echo: Echo, n: int) -> dict:
+    state = messages.RobotState(x_m=1.5, y_m=-2.0, yaw_rad=0.3, vx_mps=0.2, mode="exploring", mission_id="m-1",
+                                mission_status="exploring", step=42, status_text="heading to frontier 2")  # fmt: skip
+    payload = codec.encode(state.model_copy(update={"robot_id": A, "seq": 1}))
+    ping = bus._session.declare_publisher(f"{RAW}/ping", express=True)
+    drnav_rtt, raw_rtt = [], []
+    for i in range(n + 50):  # interleaved, so both see the same machine load; the first 50 warm up
+        t0 = time.perf_counter()
+        bus.publish(A, state)
+        t1 = echo.states.get(timeout=5.0)
+        t2 = time.perf_counter()
+        ping.put(payload)
+        t3 = echo.raw.get(timeout=5.0)
+        if i >= 50:
+            drnav_rtt.append((t1 - t0) * 1e6)
+            raw_rtt.append((t3 - t2) * 1e6)
+    return {"bytes": len(payload), "drnav_rtt_us": pct(drnav_rtt), "raw_rtt_us": pct(raw_rtt)}
+
+
+def bench_request(bus: Bus, n: int) -> dict:
+    req = messages.EStopRequest(engage=True)
+    payload = codec.encode(req.model_copy(update={"robot_id": B, "seq": 1}))
+    drnav, raw = [], []
+    for i in range(n + 20):
+        t0 = time.perf_counter()
+        bus.request(B, "estop", req, timeout_s=2.0)
+        t1 = time.perf_counter()
+        replies = list(bus._session.get(f"{RAW}/q", payload=payload, timeout=2.0))
+        codec.decode(replies[0].ok.payload.to_bytes())  # the raw side still has to parse what it got
+        t2 = time.perf_counter()
+        if i >= 20:
+            drnav.append((t1 - t0) * 1e6)
+            raw.append((t2 - t1) * 1e6)
+    return {"drnav_rtt_us": pct(drnav), "raw_rtt_us": pct(raw)}
+
+
+def synthetic_house(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """An explored n x n house: rooms of 3-6 m separated by walls with doors, unknown outside."""
+    rng = np.random.default_rng(seed)
+    cells = np.zeros((n, n), np.uint8)
+    room = np.zeros((n, n), np.uint8)
+    m = n // 10
+    cells[m : n - m, m : n - m] = messages.MapCell.FREE
+    xs = [m]
+    while xs[-1] < n - m - 60:
+        xs.append(xs[-1] + int(rng.integers(60, 120)))
+    xs[-1] = n - m
+    for k, (a, b) in enumerate(zip(xs[:-1], xs[1:], strict=True)):
+        for q, (c, d) in enumerate(zip(xs[:-1], xs[1:], strict=True)):
+            room[a:b, c:d] = (k * 3 + q) % 7 + 1
+    for x in xs:
+        cells[m : n - m, max(0, x - 2) : x + 2] = messages.MapCell.OBSTACLE
+        cells[max(0, x - 2) : x + 2, m : n - m] = messages.MapCell.OBSTACLE
+    for a in xs[:-1]:  # doors
+        for c in xs[:-1]:
+            cells[a + 20 : a + 36, max(0, c - 2) : c + 2] = messages.MapCell.FREE
+            cells[max(0, a - 2) : a + 2, c + 20 : c + 36] = messages.MapCell.FREE
+    room[cells == 0] = 0
+    return cells, room
+
+
+def send_map(bus: Bus, echo: Echo, upd: messages.MapUpdate) -> tuple[float, dict]:
+    t0 = time.perf_counter()
+    bus.publish(A, upd)
+    while True:
+        t1, ack = echo.acks.get(timeout=30.0)
+        if ack.data["seq"] == upd.seq:
+            return (t1 - t0) * 1e3, ack.data
+
+
+def raw_roundtrip_ms(bus: Bus, echo: Echo, data: bytes, reps: int) -> float:
+    pub = bus._session.declare_publisher(f"{RAW}/map")
+    out = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        pub.put(data)
+        t1 = echo.raw.get(timeout=30.0)
+        out.append((t1 - t0) * 1e3)
+    pub.undeclare()
+    return float(np.median(out))
+
+
+def bench_map(bus: Bus, echo: Echo, n: int, reps: int) -> dict:
+    cells, room = synthetic_house(n, seed=n)
+    rng = np.random.default_rng(1)
+    enc = MapStreamEncoder(keyframe_interval_s=1e9)
+    labels = ["Kitchen", "LivingRoom", "Bedroom", "Bathroom", "Office", "DiningRoom", "Hallway"]
+    out: dict = {"grid": f"{n}x{n}"}
+    for kind in ("keyframe", "delta"):
+        enc_ms, e2e_ms, apply_ms, sizes, frames = [], [], [], [], []
+        for _ in range(reps):
+            if kind == "delta":  # a sensor sweep: a 3 m disc around a random point becomes explored
+                ci, cj = rng.integers(70, n - 70, 2)
+                yy, xx = np.ogrid[:n, :n]
+                disc = (yy - ci) ** 2 + (xx - cj) ** 2 <= 60**2
+                cells[disc & (cells == messages.MapCell.FREE)] = messages.MapCell.VISITED
+                cells[ci, cj - 30 : cj + 30] = messages.MapCell.OBSTACLE
+            else:
+                enc.request_keyframe()
+            t0 = time.perf_counter()
+            upd = enc.encode(
+                cells, room, res_m=0.05, origin_xy_m=(-n * 0.025, -n * 0.025), room_labels=labels
+            )
+            enc_ms.append((time.perf_counter() - t0) * 1e3)
+            assert upd is not None and upd.kind == kind
+            frame = codec.encode(upd.model_copy(update={"robot_id": A}))
+            sizes.append(len(frame))
+            frames.append(frame)
+            lat, ack = send_map(bus, echo, upd)
+            assert ack["exact"] and ack["crc"] == zlib.crc32(room.tobytes(), zlib.crc32(cells.tobytes()))
+            e2e_ms.append(lat + enc_ms[-1])
+            apply_ms.append(ack["apply_ms"])
+        raw_ms = raw_roundtrip_ms(bus, echo, frames[len(frames) // 2], reps)
+        transfer = float(np.median(e2e_ms)) - float(np.median(enc_ms)) - float(np.median(apply_ms))
+        out[kind] = {
+            "bytes": int(np.median(sizes)),
+            "tiles": len(upd.tiles),
+            "encode_ms": float(np.median(enc_ms)),
+            "peer_apply_ms": float(np.median(apply_ms)),
+            "e2e_ms": float(np.median(e2e_ms)),
+            "transfer_ms": transfer,
+            "raw_same_bytes_ms": raw_ms,
+        }
+    out["raw_grid_bytes"] = 2 * n * n
+    return out
+
+
+def bench_exploration(bus: Bus, echo: Echo, steps: int, rate_hz: float = 5.0) -> dict:
+    """A robot explores a 40 m house at 0.05 m; the map starts small and grows by 64-cell chunks."""
+    world_cells, world_room = synthetic_house(800, seed=7)
+    res, chunk = 0.05, 64
+    t = [0.0]
+    enc = MapStreamEncoder(keyframe_interval_s=5.0, clock=lambda: t[0])
+    full = MapStreamEncoder(keyframe_interval_s=0.0, clock=lambda: t[0])
+    known = np.zeros_like(world_cells)
+    known_room = np.zeros_like(world_room)
+    lo, hi = np.array([336, 336]), np.array([464, 464])  # the map's window onto the world, cells
+    pos, heading = np.array([400.0, 400.0]), 0.0
+    rng = np.random.default_rng(3)
+    yy, xx = np.mgrid[-60:61, -60:61]
+    r2 = yy**2 + xx**2
+    delta_bytes, full_bytes, keyframes, growths = 0, 0, 0, 0
+    for k in range(steps):
+        t[0] = k / rate_hz
+        # Move 0.25 m, turning away from obstacles and now and then at random.
+        for _ in range(8):
+            nxt = pos + 5.0 * np.array([np.sin(heading), np.cos(heading)])
+            i, j = int(nxt[0]), int(nxt[1])
+            if 85 < i < 715 and 85 < j < 715 and world_cells[i, j] == messages.MapCell.FREE:
+                pos = nxt
+                break
+            heading += rng.uniform(0.5, 2.5)
+        if rng.random() < 0.05:
+            heading += rng.uniform(-1.0, 1.0)
+        # Sense a 79-degree wedge of 3 m in front of the robot.
+        ang = np.arctan2(yy, xx) - (np.pi / 2 - heading)
+        ang = (ang + np.pi) % (2 * np.pi) - np.pi
+        wedge = (r2 <= 60**2) & (np.abs(ang) <= np.radians(39.5))
+        ci, cj = int(pos[0]), int(pos[1])
+        sl = (slice(ci - 60, ci + 61), slice(cj - 60, cj + 61))
+        known[sl][wedge] = world_cells[sl][wedge]
+        known_room[sl][wedge] = world_room[sl][wedge]
+        known[ci - 2 : ci + 3, cj - 2 : cj + 3] = messages.MapCell.VISITED
+        # Grow the map window by whole chunks when the sensing nears its edge.
+        new_lo = np.minimum(lo, ((np.array([ci, cj]) - 61) // chunk) * chunk)
+        new_hi = np.maximum(hi, (-(-(np.array([ci, cj]) + 62) // chunk)) * chunk)
+        if (new_lo != lo).any() or (new_hi != hi).any():
+            growths += 1
+            lo, hi = new_lo, new_hi
+        win = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
+        cells, room = known[win], known_room[win]
+        origin = (float(lo[1] * res - 20.0), float(lo[0] * res - 20.0))
+        upd = enc.encode(cells, room, res_m=res, origin_xy_m=origin, room_labels=["Kitchen"] * 7)
+        ful = full.encode(cells, room, res_m=res, origin_xy_m=origin, room_labels=["Kitchen"] * 7)
+        assert ful is not None
+        full_bytes += len(codec.encode(ful))
+        if upd is None:
+            continue
+        keyframes += upd.kind == "keyframe"
+        delta_bytes += len(codec.encode(upd.model_copy(update={"robot_id": A})))
+        _, ack = send_map(bus, echo, upd)
+    exact = ack["exact"] and ack["crc"] == zlib.crc32(room.tobytes(), zlib.crc32(cells.tobytes()))
+    dur_s = steps / rate_hz
+    return {
+        "steps": steps,
+        "rate_hz": rate_hz,
+        "final_grid": f"{cells.shape[0]}x{cells.shape[1]}",
+        "growths": growths,
+        "keyframes": keyframes,
+        "delta_stream_Bps": delta_bytes / dur_s,
+        "full_frames_Bps": full_bytes / dur_s,
+        "ratio": delta_bytes / full_bytes,
+        "peer_exact": bool(exact),
+    }
+
+
+# ---------------------------------------------------------------- report
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions (about 20 s)")
+    ap.add_argument("--json", type=Path, help="also write the JSON results here")
+    args = ap.parse_args()
+    if args.child is not None:
+        return child(args.child)
+    n_state, n_req, reps, steps = (300, 100, 3, 150) if args.quick else (2000, 500, 7, 600)
+    port = free_port()
+    with Bus(BusConfig.server(port)) as bus:
+        proc = subprocess.Popen(
+            [sys.executable, __file__, "--child", str(port)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            assert proc.stdout is not None and proc.stdout.readline().strip() == "READY", "peer did not start"
+            echo = Echo(bus)
+            time.sleep(0.5)
+            results = {
+                "machine": f"{os.cpu_count()}-core shared CPU, no GPU; loopback, two processes",
+                "state": bench_state(bus, echo, n_state),
+                "request": bench_request(bus, n_req),
+                "map": [bench_map(bus, echo, 480, reps), bench_map(bus, echo, 2000, max(3, reps // 2))],
+                "exploration": bench_exploration(bus, echo, steps),
+            }
+        finally:
+            if proc.stdin:
+                proc.stdin.close()
+            proc.wait(10.0)
+            if proc.stdout:
+                proc.stdout.close()
+    report(results)
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2))
+    return 0
+
+
+def report(r: dict) -> None:
+    s, q = r["state"], r["request"]
+    print(f"\ndrnav transport benchmark ({r['machine']})\n")
+    print("| measurement | drnav bus | raw zenoh, same bytes | ratio |")
+    print("|---|---|---|---|")
+    for name, d in (("RobotState round trip", s), ("request/reply round trip", q)):
+        for p in ("p50", "p99"):
+            a, b = d["drnav_rtt_us"][p], d["raw_rtt_us"][p]
+            print(f"| {name} {p} | {a:.0f} µs | {b:.0f} µs | {a / b:.2f}× |")
+    a, b = s["drnav_rtt_us"]["p50"] / 2, s["raw_rtt_us"]["p50"] / 2
+    print(f"| RobotState one way p50 (RTT/2), {s['bytes']} B | {a:.0f} µs | {b:.0f} µs | {a / b:.2f}× |")
+    print(
+        "\n| map update | bytes | tiles | encode | peer decode+apply | end to end | transfer | raw same bytes |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for m in r["map"]:
+        for kind in ("keyframe", "delta"):
+            d = m[kind]
+            print(
+                f"| {m['grid']} {kind} | {d['bytes']:,} | {d['tiles']} | {d['encode_ms']:.1f} ms | "
+                f"{d['peer_apply_ms']:.1f} ms | {d['e2e_ms']:.1f} ms | {d['transfer_ms']:.2f} ms | "
+                f"{d['raw_same_bytes_ms']:.2f} ms |"
+            )
+    e = r["exploration"]
+    print(
+        f"\nexploration ({e['steps']} updates at {e['rate_hz']:g} Hz, map grew {e['growths']}x to {e['final_grid']},"
+        f" {e['keyframes']} keyframes): delta stream {e['delta_stream_Bps'] / 1e3:.1f} kB/s, full frames "
+        f"{e['full_frames_Bps'] / 1e3:.1f} kB/s, ratio {100 * e['ratio']:.1f}% (goal < 10%); "
+        f"peer grid exact: {e['peer_exact']}"
+    )
+    print("\n" + json.dumps(r))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
