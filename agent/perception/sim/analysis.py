@@ -54,18 +54,23 @@ class InstanceView:
         return full
 
 
-_cache: list = [None, None, None]  # (instance_ids array, unused, views): the last frame, by identity
+# The last frame's views, as ONE tuple (ids, depth, visible, views) swapped atomically, so threads never mix
+# frames; holding the inputs keeps their identities from being recycled.
+_last: list[tuple[Any, Any, Any, dict[int, InstanceView]] | None] = [None]
 
 
 def instance_views(frame: Frame, min_area_px: int = 1) -> dict[int, InstanceView]:
     """Statistics of each visible non-structural instance with at least ``min_area_px`` pixels.
 
     The initiator and validator look at the same frame in turn, so the last result is reused (keyed by the
-    identity of the frame's id array, which the cache keeps alive so the identity cannot be recycled)."""
-    ids = frame.instance_ids
-    if _cache[0] is not ids:
-        _cache[:] = [ids, None, _compute_views(frame)]
-    return {i: v for i, v in _cache[2].items() if v.area_px >= max(1, min_area_px)}
+    identity of the frame's id, depth and visible objects)."""
+    entry = _last[0]
+    if entry is None or not (
+        entry[0] is frame.instance_ids and entry[1] is frame.depth_m and entry[2] is frame.visible
+    ):
+        entry = (frame.instance_ids, frame.depth_m, frame.visible, _compute_views(frame))
+        _last[0] = entry
+    return {i: v for i, v in entry[3].items() if v.area_px >= max(1, min_area_px)}
 
 
 def _compute_views(frame: Frame) -> dict[int, InstanceView]:
