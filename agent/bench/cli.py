@@ -8,6 +8,7 @@ drnav bench --suite robothor|pasture[:split] --method NAME --episodes N --seed S
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from agent.bench.harness import BenchConfig, ConfigMismatch, run_bench
@@ -41,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--height", type=int, help="override the suite's image height")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _raise_exit(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
 
 
 def _fail(msg: str) -> int:
@@ -91,10 +96,14 @@ def run(args: argparse.Namespace) -> int:
         width=args.width,
         height=args.height,
     )
+    # SIGTERM unwinds like Ctrl-C, so the pool's worker processes are terminated rather than orphaned
+    previous = signal.signal(signal.SIGTERM, _raise_exit)
     try:
         summary = run_bench(cfg, progress=not args.no_progress)
     except (OSError, ConfigMismatch) as e:
         return _fail(f"output directory {args.out!r}: {e}" if isinstance(e, OSError) else str(e))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(summary["table"])
     if summary["errors"]:
         print(f"{summary['errors']} episode(s) failed with errors; see {args.out}/episodes.jsonl")

@@ -242,43 +242,45 @@ def _run_pool(cfg: BenchConfig, cfg_d: dict, todo: list[tuple[str, int]], emit) 
     remaining = list(todo)
     while remaining:
         retry: list[tuple[str, int]] = []
-        with cf.ProcessPoolExecutor(
+        pool = cf.ProcessPoolExecutor(
             max_workers=cfg.workers,
             mp_context=ctx,
             initializer=_init_worker,
             initargs=(cfg.method, cfg.seed, cfg.options),
-        ) as pool:
+        )
+        kill = False
+        try:
             futs = {pool.submit(_work, cfg_d, s, i): (s, i) for s, i in remaining}
             pending = set(futs)
             while pending:
                 finished, pending = cf.wait(
                     pending, timeout=cfg.episode_timeout_s, return_when=cf.FIRST_COMPLETED
                 )
-                if not finished:
+                if not finished:  # nothing came back in time: record the rest and stop
                     for fut in pending:
                         s, i = futs[fut]
-                        emit(
-                            error_record(
-                                f"{cfg.suite}:{s}:{cfg.seed}:{i}",
-                                i,
-                                TimeoutError(f"no result within {cfg.episode_timeout_s} s"),
-                            )
-                        )
-                        fut.cancel()
-                    for p in list(getattr(pool, "_processes", {}).values()):
-                        p.terminate()
-                    pending = set()
+                        err = TimeoutError(f"no result within {cfg.episode_timeout_s} s")
+                        emit(error_record(f"{cfg.suite}:{s}:{cfg.seed}:{i}", i, err))
+                    kill = True
                     break
                 for fut in finished:
                     s, i = futs[fut]
                     try:
                         emit(fut.result())
-                    except BrokenProcessPool as e:
+                    except BrokenProcessPool as e:  # a worker process died; retry its episodes once
                         attempts[(s, i)] += 1
                         if attempts[(s, i)] >= 2:
                             emit(error_record(f"{cfg.suite}:{s}:{cfg.seed}:{i}", i, e))
                         else:
                             retry.append((s, i))
+        except BaseException:  # Ctrl-C: do not wait for running episodes
+            kill = True
+            raise
+        finally:
+            if kill:
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    proc.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
         remaining = retry
 
 
