@@ -66,7 +66,8 @@ class Children:
         self.procs: list[tuple[str, subprocess.Popen]] = []
 
     def start(self, name: str, cmd: list[str], env: dict[str, str]) -> subprocess.Popen:
-        p = subprocess.Popen(cmd, env=env, start_new_session=True, stdin=subprocess.DEVNULL)
+        # Children's stdout goes to our stderr: the demo's stdout is the one Dashboard line.
+        p = subprocess.Popen(cmd, env=env, start_new_session=True, stdin=subprocess.DEVNULL, stdout=sys.stderr)
         self.procs.append((name, p))
         return p
 

@@ -70,14 +70,17 @@ def test_demo_rejects_bad_arguments_with_one_line():
 @pytest.mark.slow
 def test_demo_serves_and_stops_cleanly_on_sigint(tmp_path):
     port, zport = free_tcp_port(), free_tcp_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "drnav_cli", "demo", "--robots", "2", "--port", str(port), "--zenoh-port", str(zport)],
-        cwd=REPO, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-    )  # fmt: skip
+    err_path = tmp_path / "demo.stderr"
+    with open(err_path, "w") as err:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "drnav_cli", "demo", "--robots", "2", "--port", str(port), "--zenoh-port",
+             str(zport)],
+            cwd=REPO, env=_env(), stdout=subprocess.PIPE, stderr=err, text=True, start_new_session=True,
+        )  # fmt: skip
     try:
         line = proc.stdout.readline()
         m = re.fullmatch(rf"Dashboard: http://127\.0\.0\.1:{port}/\?token=([A-Za-z0-9_\-]+)\n", line)
-        assert m, line + proc.stderr.read() if proc.poll() is not None else line
+        assert m, line + err_path.read_text()
         url = f"http://127.0.0.1:{port}"
         assert httpx.get(url + "/healthz", timeout=5).json() == {"status": "ok"}
         h = {"Authorization": f"Bearer {m.group(1)}"}
@@ -95,6 +98,7 @@ def test_demo_serves_and_stops_cleanly_on_sigint(tmp_path):
         proc.wait(timeout=10)
         assert time.monotonic() - t0 < 5.0
         assert proc.returncode == 0
+        assert proc.stdout.read() == ""  # the Dashboard line was the demo's only output
         assert not [k for k in kids if _alive(k)], "orphaned children"
         with pytest.raises(httpx.HTTPError):
             httpx.get(url + "/healthz", timeout=1)
@@ -102,3 +106,4 @@ def test_demo_serves_and_stops_cleanly_on_sigint(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(5)
+        proc.stdout.close()
