@@ -353,7 +353,8 @@ def main() -> int:
     print("| backend | p50 ms | mean ms | max ms | x baseline |\n|---|---|---|---|---|")
     for r in lat:
         print(
-            f"| {r['backend']} | {r['p50_ms']:.2f} | {r['mean_ms']:.2f} | {r['max_ms']:.2f} | {r['x_baseline']:.1f} |"
+            f"| {r['backend']} | {r['p50_ms']:.2f} | {r['mean_ms']:.2f} | {r['max_ms']:.2f} "
+            f"| {r['x_baseline']:.1f} |"
         )
 
     err = error_section(args.frames)

@@ -6,7 +6,8 @@ Q-Former + Flan-T5-XL), moves them to CUDA in fp16, and times: the detector forw
 640x480 frame becomes; the validator's single yes/no forward (what p_yes needs) and a 3-token generate (the
 logged answer). Random weights time exactly like trained ones (same shapes, same kernels). It also runs the
 production loaders and backends (``get_initiator`` / ``get_validator`` with ``device="cuda"``, fp16) on tiny
-saved models, to check the device and dtype code path end to end. Baseline in the same run: a 4096^3 fp16 GEMM.
+saved models, to check the device and dtype code path end to end. Baseline in the same run: a 4096^3 fp16
+GEMM.
 
     .venv/bin/python bench/perception_gpu.py [--only gdino,owlv2,iblip] [--iters 20] [--json-out FILE]
     .venv/bin/python bench/perception_gpu.py --smoke     # CPU, scaled-down configs: checks the script itself

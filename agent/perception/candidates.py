@@ -1,8 +1,8 @@
 """Target candidates tracked across frames, so that reassessment of each one is bounded.
 
 A candidate is matched by label plus either its map-frame position (when the detection has
-``world_xyz_m``, within ``radius_m`` in the plane) or its pixel box (IoU, only across nearby steps, since boxes move with
-the camera). Locating a box needs only the camera: depth, intrinsics and the pose sensor.
+``world_xyz_m``, within ``radius_m`` in the plane) or its pixel box (IoU, only across nearby steps, since
+boxes move with the camera). Locating a box needs only the camera: depth, intrinsics and the pose sensor.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ class Candidate:
     disagreements: int = 0
     """Validator reviews of this candidate that disagreed."""
     exhausted: bool = False
-    """True once ``disagreements`` reached the bound: the candidate is vetoed for good, never reviewed again."""
+    """True once ``disagreements`` reached the bound: vetoed for good, never reviewed again."""
     confirmed: bool = False
 
 

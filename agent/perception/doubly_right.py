@@ -183,7 +183,8 @@ class DoublyRight:
                     reasons += more
                     if out.confirmed is None and not more:
                         reasons.append(
-                            f"validator sees {prompts.target.question_phrase()!r} but the initiator found no new candidate "
+                            f"validator sees {prompts.target.question_phrase()!r} but the initiator found "
+                            "no new candidate "
                             f"(frame {self._missed_streak}/{cfg.max_missed_frames}): look closer"
                         )
             else:

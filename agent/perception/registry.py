@@ -97,7 +97,8 @@ def build_config(config_cls: type, config: dict[str, Any]) -> Any:
     unknown = sorted(set(config) - set(fields))
     if unknown:
         raise ValueError(
-            f"{config_cls.__name__}: unknown option(s) {', '.join(unknown)}; valid: {', '.join(sorted(fields))}"
+            f"{config_cls.__name__}: unknown option(s) {', '.join(unknown)}; "
+            f"valid: {', '.join(sorted(fields))}"
         )
     hints = typing.get_type_hints(config_cls)
     return config_cls(**{k: _coerce(v, hints[k], k) for k, v in config.items()})

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 # Look-alikes: category -> categories a GLIP-class detector mistakes it for (symmetric, see ``lookalikes``).
-# Shape and context, not name: cup-like vessels, bottle-like containers, flat dark rectangles, round fruit/balls.
+# Shape and context, not name: cup-like vessels, bottle-like containers, flat dark rectangles, round
+# fruit and balls.
 LOOKALIKE_TABLE: dict[str, tuple[str, ...]] = {
     "Mug": ("Cup", "Bowl", "Vase"),
     "Cup": ("Bowl",),
@@ -116,7 +117,7 @@ class OracleInitiatorConfig:
 
 @dataclass(frozen=True, slots=True)
 class SimValidatorConfig:
-    """Simulated InstructBLIP-class yes/no reviewer. Distances in metres, areas in pixels, probabilities 0-1."""
+    """Simulated InstructBLIP-class yes/no reviewer. Metres, pixels, probabilities 0-1."""
 
     seed: int = 0
     """Episode seed; draws are independent of the initiator's (own stream) and deterministic per step."""
@@ -135,7 +136,8 @@ class SimValidatorConfig:
     relation_fpr: float = 0.45
     """Agrees with a right-category, right-attribute distractor in the wrong relation: spatial VQA is weak."""
     area50_px: float = 150.0
-    """Reviewed-instance area at which reliability is half: the crop is upsampled, so smaller than detection."""
+    """Reviewed-instance area at which reliability is half: the crop is upsampled, so this is smaller
+    than the initiator's."""
     area_slope: float = 1.5
     """Steepness of reliability in log-area."""
     distance_free_m: float = 2.0

@@ -87,7 +87,8 @@ class VerdictKind(enum.Enum):
     DISAGREE = "disagree"
     """A target proposal is vetoed: reassess from a closer or different viewpoint."""
     MISSED = "missed"
-    """Nothing was proposed but the validator believes the target is in view: reassess (lower threshold, crops)."""
+    """Nothing was proposed but the validator believes the target is in view: reassess (lower threshold,
+    crops)."""
     NONE = "none"
     """Nothing proposed and nothing missed."""
 

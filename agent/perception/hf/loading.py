@@ -30,7 +30,8 @@ def check_model_dir(backend: str, model_path: str) -> Path:
     """The directory, after checking it holds a config, weights and a processor config."""
     if not model_path:
         raise BackendLoadError(
-            f"{backend}: model_path is required: a local directory with config.json, weights and the processor "
+            f"{backend}: model_path is required: a local directory with config.json, weights and the "
+            "processor "
             "files (fetch one with `huggingface-cli download REPO --local-dir DIR`)"
         )
     path = Path(model_path).expanduser()

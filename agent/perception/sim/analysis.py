@@ -21,7 +21,8 @@ def require_frame(image: Any, backend: str) -> Frame:
     """The simulated backends see only simulator frames; anything else is a caller bug."""
     if not isinstance(image, Frame):
         raise TypeError(
-            f"{backend}: expected an agent.sim.Frame (instance ids and visible metadata), got {type(image).__name__}"
+            f"{backend}: expected an agent.sim.Frame (instance ids and visible metadata), "
+            f"got {type(image).__name__}"
         )
     return image
 

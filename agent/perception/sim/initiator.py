@@ -2,7 +2,8 @@
 (zero-error on visible pixels, the ``oracle-perception`` upper bound).
 
 Both read only the Frame's instance-id pixels, depth and the metadata of the instances in view; they raise
-``TypeError`` for anything that is not an ``agent.sim.Frame``. Error model: ``agent/perception/sim_config.py``.
+``TypeError`` for anything that is not an ``agent.sim.Frame``. Error model:
+``agent/perception/sim_config.py``.
 """
 
 from __future__ import annotations
