@@ -41,6 +41,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--width", type=int, help="override the suite's image width (not protocol-conforming)"
     )
     parser.add_argument("--height", type=int, help="override the suite's image height")
+    parser.add_argument(
+        "--move-noise-m", type=float, default=0.0, help="actuation noise: std of MoveAhead, m"
+    )
+    parser.add_argument(
+        "--turn-noise-deg", type=float, default=0.0, help="actuation noise: std of turns, deg"
+    )
+    parser.add_argument(
+        "--pose-noise-m", type=float, default=0.0, help="pose-sensor noise: std of x and y, m"
+    )
+    parser.add_argument(
+        "--pose-noise-deg", type=float, default=0.0, help="pose-sensor noise: std of yaw, deg"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -73,6 +85,18 @@ def run(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if v is not None and not 16 <= v <= 4096:
             return _fail(f"--{name} must be in 16..4096, got {v}")
+    noise = {}
+    for flag, key in (
+        ("move_noise_m", "move_noise_std_m"),
+        ("turn_noise_deg", "turn_noise_std_deg"),
+        ("pose_noise_m", "pose_noise_xy_std_m"),
+        ("pose_noise_deg", "pose_noise_yaw_std_deg"),
+    ):
+        v = getattr(args, flag)
+        if not 0.0 <= v <= 10.0:
+            return _fail(f"--{flag.replace('_', '-')} must be in [0, 10], got {v}")
+        if v > 0:
+            noise[key] = v
     options: dict[str, str] = {}
     for key in ("perception_profile", "initiator", "validator", "planner"):
         if getattr(args, key) is not None:
@@ -95,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
         options=options,
         width=args.width,
         height=args.height,
+        noise=noise,
     )
     # SIGTERM unwinds like Ctrl-C, so the pool's worker processes are terminated rather than orphaned
     previous = signal.signal(signal.SIGTERM, _raise_exit)

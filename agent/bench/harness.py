@@ -48,6 +48,8 @@ class BenchConfig:
     options: dict[str, str] = field(default_factory=dict)
     width: int | None = None
     height: int | None = None
+    noise: dict[str, float] = field(default_factory=dict)
+    """SimConfig actuation / pose-sensor noise fields (see :class:`agent.bench.runner.RunOptions`)."""
     episode_timeout_s: float = 1800.0
     """Longest wait for any one episode result before the run gives up on the rest, seconds."""
 
@@ -79,7 +81,10 @@ def _work(cfg_d: dict, split: str, index: int) -> dict:
         ep = get_episode(cfg_d["suite"], split, cfg_d["seed"], index, world_priors=cfg_d["world_priors"])
         viz_dir = os.path.join(cfg_d["out_dir"], "viz") if index < cfg_d["viz"] else None
         return run_episode(
-            method, priv, ep, RunOptions(width=cfg_d["width"], height=cfg_d["height"], viz_dir=viz_dir)
+            method,
+            priv,
+            ep,
+            RunOptions(width=cfg_d["width"], height=cfg_d["height"], viz_dir=viz_dir, noise=cfg_d["noise"]),
         )
     except Exception as e:  # recorded, the run goes on
         log.exception("episode %s failed", ep_id)
@@ -200,6 +205,7 @@ def run_bench(cfg: BenchConfig, progress: bool = True) -> dict:
         "viz": cfg.viz,
         "width": cfg.width,
         "height": cfg.height,
+        "noise": cfg.noise,
     }
     from tqdm import tqdm
 

@@ -28,7 +28,9 @@ class RunOptions:
     height: int | None = None
     viz_dir: str | None = None
     """Write a top-down PNG and first-person frames of this episode here."""
-    extra: dict = field(default_factory=dict)
+    noise: dict[str, float] = field(default_factory=dict)
+    """SimConfig noise fields (``move_noise_std_m``, ``turn_noise_std_deg``, ``pose_noise_xy_std_m``,
+    ``pose_noise_yaw_std_deg``); the noise is seeded per episode."""
 
 
 def task_of(ep: Episode, width: int, height: int) -> EpisodeTask:
@@ -61,7 +63,9 @@ def run_episode(method: Method, priv: Privileged | None, ep: Episode, opts: RunO
     scene = ep.build_scene()
     grid = build_occupancy(scene)
     field_ = episode_field(ep, scene, grid)
-    cfg = SimConfig(width=width, height=height, hfov_deg=ep.hfov_deg)
+    cfg = SimConfig(
+        width=width, height=height, hfov_deg=ep.hfov_deg, noise_seed=ep.episode_seed, **opts.noise
+    )
     env = SimEnv(scene, cfg, ep.start, ep.start_tilt_rad, grid=grid)
     if priv is not None:
         priv.scene, priv.episode, priv.env, priv.goal_field = scene, ep, env, field_

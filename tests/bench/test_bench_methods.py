@@ -56,3 +56,12 @@ def test_random_is_reproducible_per_episode():
 def test_random_rejects_a_bad_option():
     with pytest.raises(ValueError, match="stop_p"):
         get_method_spec("random").factory(MethodContext(seed=0, options={"stop_p": "often"}))
+
+
+def test_oracle_copes_with_actuation_noise_by_replanning():
+    m, priv = make_method(get_method_spec("oracle"), MethodContext(seed=0))
+    opts = RunOptions(width=96, height=72, noise={"move_noise_std_m": 0.03, "turn_noise_std_deg": 3.0})
+    recs = [run_episode(m, priv, get_episode("robothor", "val", 3, i), opts) for i in range(4)]
+    assert sum(r["success"] for r in recs) >= 3
+    clean = [run_episode(m, priv, get_episode("robothor", "val", 3, i), SMALL) for i in range(4)]
+    assert [r["path_length_m"] for r in recs] != [r["path_length_m"] for r in clean]  # the noise is applied
