@@ -31,13 +31,15 @@ from agent.planning import Costmap, get_planner, load_map_yaml  # noqa: E402
 from agent.planning.metrics import clearance_field_m, path_stats, sample_cells  # noqa: E402
 from agent.planning.query import build_map_data  # noqa: E402
 
-PLANNERS = ("medial-axis", "fmm", "grid")
+PLANNERS = ("fmm", "medial-axis", "grid")  # fmm first: its geodesic is every planner's length reference
 MIN_SEPARATION_M = 3.0
 
 
-def sample_pairs(cm: Costmap, n: int, seed: int) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+def sample_pairs(
+    cm: Costmap, n: int, seed: int, lethal_cost: int = 254
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
     """Seeded start/goal pairs: free known cells, >= 3 m apart, same 4-connected component."""
-    md = build_map_data(cm, allow_unknown=False)
+    md = build_map_data(cm, allow_unknown=False, lethal_cost=lethal_cost)
     ok = (cm.cost < 253) & (md.labels > 0)
     cells = np.argwhere(ok)
     rng = np.random.default_rng(seed)
@@ -81,12 +83,12 @@ def time_skeletons(cm: Costmap, comp_mask: np.ndarray, big: bool) -> dict[str, d
     return out
 
 
-def bench_map(yaml_path: Path, n_pairs: int, seed: int, cold_samples: int) -> dict:
+def bench_map(yaml_path: Path, n_pairs: int, seed: int, cold_samples: int, lethal_cost: int) -> dict:
     occ = load_map_yaml(yaml_path)
     cm = Costmap.from_occupancy(occ)
     clear = clearance_field_m(cm)
-    pairs = sample_pairs(cm, n_pairs, seed)
-    md = build_map_data(cm, allow_unknown=False)
+    pairs = sample_pairs(cm, n_pairs, seed, lethal_cost)
+    md = build_map_data(cm, allow_unknown=False, lethal_cost=lethal_cost)
     sizes = np.bincount(md.labels.ravel())[1:]
     big_comp = int(sizes.argmax()) + 1
     box = md.boxes[big_comp - 1]
@@ -96,17 +98,16 @@ def bench_map(yaml_path: Path, n_pairs: int, seed: int, cold_samples: int) -> di
     t0 = time.perf_counter()
     skeletonize(md.trav)
     skel_full_ms = (time.perf_counter() - t0) * 1e3
-    cfg = {"allow_unknown": False}
-
-    # geodesic reference for every pair: a pure-distance FMM
-    ref = get_planner("fmm", **cfg)
-    geo = [ref.plan(cm, s, g).extras.get("geodesic_m", math.nan) for s, g in pairs]
+    # static maps: unknown is the unmapped outside, so no planner may enter it here
+    cfg = {"allow_unknown": False, "lethal_cost": lethal_cost}
+    geo = [math.nan] * len(pairs)  # filled from the FMM rows (pure distance: no unknown cells to slow it)
 
     result: dict = {
         "map": yaml_path.stem,
         "shape": list(cm.shape),
         "res_m": cm.res_m,
         "pairs": len(pairs),
+        "lethal_cost": lethal_cost,
         "skeleton_ms": skel,
         "skeleton_full_map_ms": skel_full_ms,
         "planners": {},
@@ -114,15 +115,21 @@ def bench_map(yaml_path: Path, n_pairs: int, seed: int, cold_samples: int) -> di
     for name in PLANNERS:
         # cold: a fresh planner per query (every cache empty); a few pairs suffice, it is the same work each time
         cold = []
+        cold_skel = []  # skeletonize's share of each cold medial-axis query, timed inside the same call
         for s, g in pairs[:cold_samples]:
             p = get_planner(name, **cfg)
-            cold.append(p.plan(cm, s, g).time_ms)
+            r = p.plan(cm, s, g)
+            cold.append(r.time_ms)
+            if "skeleton_ms" in r.extras and r.extras["skeleton_ms"] > 0:
+                cold_skel.append(r.time_ms / float(r.extras["skeleton_ms"]))
         planner = get_planner(name, **cfg)
         planner.plan(cm, *pairs[0])  # build the map-level caches
         rows = []
         for (s, g), gd in zip(pairs, geo, strict=True):
             r = planner.plan(cm, s, g)
             row = {"ok": r.ok, "warm_ms": r.time_ms, "status": r.status.value}
+            if name == "fmm" and r.ok:
+                gd = geo[len(rows)] = float(r.extras["geodesic_m"])
             if r.ok:
                 st = path_stats(cm, r.path_xy_m, clear)
                 row.update(
@@ -153,6 +160,7 @@ def bench_map(yaml_path: Path, n_pairs: int, seed: int, cold_samples: int) -> di
             "invalid_paths": sum(1 for r in okr if not r["valid"]),
             "failures": sorted({r["status"] for r in rows if not r["ok"]}),
             "cold_ms_median": statistics.median(cold),
+            "cold_over_in_call_skeleton": statistics.median(cold_skel) if cold_skel else math.nan,
             "warm_ms_median": statistics.median(r["warm_ms"] for r in rows),
             "warm_ms_p90": float(np.percentile([r["warm_ms"] for r in rows], 90)),
             "replan_ms_median": statistics.median(r["replan_ms"] for r in okr) if okr else math.nan,
@@ -172,7 +180,8 @@ def bench_map(yaml_path: Path, n_pairs: int, seed: int, cold_samples: int) -> di
         if a["ok"] and b["ok"]
     ]
     result["clearance_ratio_ma_fmm"] = float(np.mean([a for a, _ in both]) / np.mean([b for _, b in both]))
-    result["cold_over_skeleton"] = ma["cold_ms_median"] / skel["skeletonize-zhang"]["ms"]
+    result["cold_over_skeleton"] = ma["cold_over_in_call_skeleton"]
+    result["cold_over_full_map_skeleton"] = ma["cold_ms_median"] / skel_full_ms
     return result
 
 
@@ -193,14 +202,16 @@ def print_tables(results: list[dict]) -> None:
             )
     print()
     print(
-        f"{'map':16} {'HxW':>10} {'pairs':>5} {'skel ms':>8} {'MA cold/skel':>12} {'clr MA/FMM':>10}  thinning (ms, cells)"
+        f"{'map':16} {'HxW':>10} {'pairs':>5} {'skel ms':>8} {'full ms':>8} {'cold/skel':>9} {'cold/full':>9} "
+        f"{'clr MA/FMM':>10}  thinning of the largest component (ms, cells)"
     )
     for r in results:
         sk = r["skeleton_ms"]
         thin_s = ", ".join(f"{k} {v['ms']:.1f}/{v['cells']}" for k, v in sk.items())
         print(
             f"{r['map']:16} {r['shape'][0]:>4}x{r['shape'][1]:<5} {r['pairs']:5d} "
-            f"{sk['skeletonize-zhang']['ms']:8.1f} {r['cold_over_skeleton']:12.2f} "
+            f"{sk['skeletonize-zhang']['ms']:8.1f} {r['skeleton_full_map_ms']:8.1f} {r['cold_over_skeleton']:9.2f} "
+            f"{r['cold_over_full_map_skeleton']:9.2f} "
             f"{r['clearance_ratio_ma_fmm']:10.2f}  {thin_s}"
         )
 
@@ -213,9 +224,14 @@ def main() -> int:
     ap.add_argument("--big-pairs", type=int, default=100, help="pairs on maps over 1M cells")
     ap.add_argument("--cold-samples", type=int, default=5, help="fresh-planner queries for the cold time")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--lethal-cost", type=int, default=254, help="253 also blocks the inscribed zone")
     ap.add_argument("--json-out", default="", help="also write the JSON here")
     ap.add_argument("--rows", action="store_true", help="keep per-pair rows in the JSON")
+    ap.add_argument("--from-json", default="", help="print the tables of an earlier --json-out run and exit")
     args = ap.parse_args()
+    if args.from_json:
+        print_tables(json.loads(Path(args.from_json).read_text())["maps"])
+        return 0
     maps_dir = Path(args.maps_dir)
     names = [n for n in args.maps.split(",") if n]
     yamls = sorted(maps_dir.glob("*.yaml")) if not names else [maps_dir / f"{n}.yaml" for n in names]
@@ -227,7 +243,9 @@ def main() -> int:
     for y in yamls:
         t0 = time.perf_counter()
         big = load_map_yaml(y).state.size > 1_000_000
-        r = bench_map(y, args.big_pairs if big else args.pairs, args.seed, args.cold_samples)
+        r = bench_map(
+            y, args.big_pairs if big else args.pairs, args.seed, args.cold_samples, args.lethal_cost
+        )
         r["bench_s"] = time.perf_counter() - t0
         print(f"# {y.stem}: {r['pairs']} pairs in {r['bench_s']:.0f} s", file=sys.stderr, flush=True)
         results.append(r)
@@ -239,6 +257,7 @@ def main() -> int:
     doc = {
         "machine": f"{platform.processor() or platform.machine()}, {platform.python_version()}",
         "seed": args.seed,
+        "lethal_cost": args.lethal_cost,
         "total_s": time.perf_counter() - t_all,
         "maps": results,
     }

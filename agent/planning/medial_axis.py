@@ -107,32 +107,23 @@ def build_skeleton_graph(
     t0 = time.perf_counter()
     skel = skeletonize(comp)
     skel_ms = elapsed_ms(t0)
-    skel &= comp
     h, w = skel.shape
-    # one cell of padding lets neighbours be found by flat-index offsets, touching only skeleton cells
-    wp = w + 2
-    skel_p = np.zeros((h + 2, w + 2), dtype=bool)
-    skel_p[1:-1, 1:-1] = skel
-    comp_p = np.zeros((h + 2, w + 2), dtype=bool)
-    comp_p[1:-1, 1:-1] = comp
-    nodes_p = np.flatnonzero(skel_p)
-    n = len(nodes_p)
-    idx_p = np.full(skel_p.size, -1, dtype=np.int64)
-    idx_p[nodes_p] = np.arange(n)
-    ii, jj = np.divmod(nodes_p, wp)
-    ii -= 1
-    jj -= 1
-    node_cost = costmap.cost[box][ii, jj]
-    pen = cell_penalty(node_cost, cfg.cost_weight, cfg.unknown_cost)
-    comp_flat = comp_p.ravel()
+    nodes = np.flatnonzero(skel)  # sorted flat indices (skeletonize never leaves the input set)
+    n = len(nodes)
+    ii, jj = np.divmod(nodes, w)
+    pen = cell_penalty(costmap.cost[box][ii, jj], cfg.cost_weight, cfg.unknown_cost)
     rows, cols, wts = [], [], []
+    # neighbours by binary search in the sorted node list: work grows with the skeleton, not the crop
     for di, dj, step in neighbour_offsets():
-        nb = idx_p[nodes_p + di * wp + dj]
-        has = nb >= 0
+        ni, nj = ii + di, jj + dj
+        has = (ni < h) & (nj >= 0) & (nj < w)
+        flat = ni * w + nj
+        pos = np.minimum(np.searchsorted(nodes, flat), max(n - 1, 0))
+        has &= nodes[pos] == flat
         if di and dj:  # no corner cutting: one of the two edge-adjacent cells must be traversable
-            has &= comp_flat[nodes_p + di * wp] | comp_flat[nodes_p + dj]
+            has &= comp[np.minimum(ni, h - 1), jj] | comp[ii, np.clip(nj, 0, w - 1)]
         a = np.flatnonzero(has)
-        b = nb[has]
+        b = pos[has]
         rows.append(a)
         cols.append(b)
         wts.append(step * costmap.res_m * 0.5 * (pen[a] + pen[b]))
