@@ -216,6 +216,7 @@ async def sse_latency(url: str, robot: BenchRobot, n_clients: int, duration_s: f
     counts = [0] * n_clients
     ready = asyncio.Event()
     opened = [0]
+    phase_start_ns = [1 << 62]  # receipts of states published before the phase began are not counted
 
     async def client(k: int) -> None:
         async with httpx.AsyncClient(timeout=None) as c:
@@ -232,7 +233,11 @@ async def sse_latency(url: str, robot: BenchRobot, n_clients: int, duration_s: f
                     elif line.startswith("data: ") and kind == "robot":
                         d = json.loads(line[6:])
                         t = d.get("status_text", "")
-                        if d.get("id") == robot.rid and t.startswith("t="):
+                        if (
+                            d.get("id") == robot.rid
+                            and t.startswith("t=")
+                            and int(t[2:]) >= phase_start_ns[0]
+                        ):
                             lat_ms.append((time.time_ns() - int(t[2:])) / 1e6)
                             counts[k] += 1
 
@@ -241,6 +246,7 @@ async def sse_latency(url: str, robot: BenchRobot, n_clients: int, duration_s: f
     await asyncio.sleep(0.5)
     lat_ms.clear()
     counts[:] = [0] * n_clients
+    phase_start_ns[0] = time.time_ns()
     sent = 0
 
     def publisher() -> int:
