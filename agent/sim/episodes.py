@@ -30,11 +30,11 @@ from pathlib import Path
 import numpy as np
 
 from agent.geometry import CameraIntrinsics, Pose2D
-from agent.sim.catalog import ROBOTHOR_TARGETS, SMALL_OBJECTS, UNCOMMON_OBJECTS
+from agent.sim.catalog import PALETTE, ROBOTHOR_TARGETS, SMALL_OBJECTS, UNCOMMON_OBJECTS
 from agent.sim.describe import appearance_phrase, finalize, spatial_phrase
 from agent.sim.env import SimConfig, SimEnv
 from agent.sim.generate import generate_scene
-from agent.sim.objects import HIDDEN_SHADE, _uniform, object_dims, object_parts, sample_attributes
+from agent.sim.objects import _uniform, object_dims, object_parts, sample_attributes
 from agent.sim.occupancy import GeodesicField, OccupancyGrid, build_occupancy, main_component
 from agent.sim.region import region_field
 from agent.sim.suites import SUITES, SuiteSpec
@@ -235,8 +235,6 @@ def _free_spot_on_furniture(
                     break
         if clash:
             continue
-        from agent.sim.catalog import PALETTE
-
         parts = object_parts(cat, rect, s.z_m, h, PALETTE[attrs["color"]], attrs["material"])
         return Instance(iid, cat, "object", rec.room_id, parts, attrs, receptacle_id=rec.id, support="on")
     return None
@@ -401,6 +399,3 @@ def save_dataset(path: Path, episodes: list[Episode]) -> None:
 def load_dataset(path: Path) -> list[Episode]:
     d = json.loads(path.read_text())
     return [Episode.from_dict(e) for e in d["episodes"]]
-
-
-_ = HIDDEN_SHADE

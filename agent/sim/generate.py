@@ -15,13 +15,13 @@ from importlib import resources
 
 import numpy as np
 
-from agent.sim.catalog import FURNITURE_COLORS, PALETTE, UNCOMMON_OBJECTS
+from agent.sim.catalog import FURNITURE_COLORS, UNCOMMON_OBJECTS
 from agent.sim.describe import finalize
 from agent.sim.floorplan import WALL_T_M, connect_rooms, layout_rooms, room_types_for, structural_instances
 from agent.sim.furniture import FURNITURE_DIMS, RoomPacker, build_furniture, footprint_of
 from agent.sim.objects import ObjectPlacer, Slot, object_dims, sample_attributes
 from agent.sim.occupancy import build_occupancy, main_component
-from agent.sim.world import Instance, Scene
+from agent.sim.world import Instance, Room, Scene
 
 log = logging.getLogger(__name__)
 
@@ -192,7 +192,20 @@ def _populate(rng, rooms, furniture, packers, pri, world_priors: str, first_id: 
     return out
 
 
-def _place_one(rng, placer, nid, cat, attrs, slots, under_slots, rooms, pri, world_priors, mis_p, hid_p):
+def _place_one(
+    rng: np.random.Generator,
+    placer: ObjectPlacer,
+    nid: int,
+    cat: str,
+    attrs: dict[str, str],
+    slots: list[Slot],
+    under_slots: list[Slot],
+    rooms: list[Room],
+    pri: dict,
+    world_priors: str,
+    mis_p: float,
+    hid_p: float,
+) -> Instance | None:
     w = _weights(cat, slots, rooms, pri, world_priors)
     misplaced = False
     if w.sum() <= 0 or rng.random() < mis_p:
@@ -228,10 +241,3 @@ def is_reachable(scene: Scene) -> bool:
         if not (comp & inside).any():
             return False
     return True
-
-
-def shade(rgb: tuple[int, int, int], f: float) -> tuple[int, int, int]:
-    return tuple(int(max(0, min(255, c * f))) for c in rgb)  # type: ignore[return-value]
-
-
-_ = PALETTE  # palette names are validated by sample_attributes

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agent.sim.catalog import MATERIAL_TEXTURE, PALETTE, SIZE_SCALE, SMALL_OBJECTS
-from agent.sim.furniture import RoomPacker
+from agent.sim.furniture import RoomPacker, footprint_of
 from agent.sim.world import Instance, Part, Room, Surface
 
 WALL_HUNG_Z_M = {
@@ -64,7 +64,7 @@ def object_parts(cat: str, rect, z0: float, h: float, rgb, material: str, shade:
     x0, y0, x1, y1 = rect
     col = tuple(int(c * shade) for c in rgb)
 
-    def sh(c):
+    def sh(c: tuple[int, int, int]) -> tuple[int, int, int]:
         return tuple(int(v * shade) for v in c)
 
     shape = SMALL_OBJECTS[cat].shape
@@ -149,7 +149,13 @@ def _uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
 class ObjectPlacer:
     """Places small-object instances into a furnished scene."""
 
-    def __init__(self, rng, rooms: list[Room], furniture: list[Instance], packers: dict[int, RoomPacker]):
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        rooms: list[Room],
+        furniture: list[Instance],
+        packers: dict[int, RoomPacker],
+    ) -> None:
         self.rng = rng
         self.rooms = rooms
         self.furniture = furniture
@@ -209,9 +215,10 @@ class ObjectPlacer:
             )
         return None
 
-    def _under_rect(self, rec: Instance, s: Surface, w: float, d: float):
+    def _under_rect(
+        self, rec: Instance, s: Surface, w: float, d: float
+    ) -> tuple[float, float, float, float] | None:
         """A footprint just inside an open edge of the free floor under ``rec`` (inset 0.03-0.15 m)."""
-        room = self.rooms[rec.room_id]
         pk = self.packers[rec.room_id]
         sides = []
         if s.x0 - pk.x0 > 0.3:
@@ -222,7 +229,6 @@ class ObjectPlacer:
             sides.append("s")
         if pk.y1 - s.y1 > 0.3:
             sides.append("n")
-        del room
         if not sides:
             return None
         side = sides[int(self.rng.integers(len(sides)))]
@@ -246,8 +252,6 @@ class ObjectPlacer:
             if slot is None:
                 continue
             (ox, oy), facing = slot
-            from agent.sim.furniture import footprint_of
-
             rect = footprint_of((ox, oy), facing, w, d)
             if not pk.fits(rect) or not pk.walkable_if(rect):
                 continue
