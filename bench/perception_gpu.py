@@ -161,7 +161,7 @@ def owlv2(dev, dtype, iters, smoke: bool) -> dict:
             projection_dim=16,
         )
     else:
-        cfg = Owlv2Config()  # OWLv2 B/16 at 960x960
+        cfg = Owlv2Config(vision_config={"image_size": 960})  # OWLv2 B/16 as released: 960x960 input
     model, build_s = build(Owlv2ForObjectDetection, cfg, dev, dtype)
     side = cfg.vision_config.image_size
     n_q, n_tok = 12, cfg.text_config.max_position_embeddings
