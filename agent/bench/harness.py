@@ -87,7 +87,7 @@ def _work(cfg_d: dict, split: str, index: int) -> dict:
             RunOptions(width=cfg_d["width"], height=cfg_d["height"], viz_dir=viz_dir, noise=cfg_d["noise"]),
         )
     except Exception as e:  # recorded, the run goes on
-        log.exception("episode %s failed", ep_id)
+        log.warning("episode %s failed: %s: %s (traceback in its record)", ep_id, type(e).__name__, e)
         return error_record(ep_id, index, e)
 
 
