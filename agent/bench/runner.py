@@ -94,6 +94,8 @@ def run_episode(method: Method, priv: Privileged | None, ep: Episode, opts: RunO
     success = stopped and check.success
     dtg = field_.at(env.x_m, env.y_m)
     dtg = dtg if math.isfinite(dtg) else ep.geodesic_m
+    if success:  # a success is at the goal even where the conservative region stops short of it
+        dtg = 0.0
     info = method.info() if hasattr(method, "info") else {}
     rec = {
         "episode_id": ep.episode_id,
