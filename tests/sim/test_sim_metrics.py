@@ -97,3 +97,13 @@ def test_bootstrap_interval_brackets_the_mean_and_is_seeded():
     lo, hi = bootstrap_interval(vals)
     assert lo < 0.5 < hi and hi - lo < 0.4
     assert bootstrap_interval(vals) == (lo, hi)
+
+
+def test_fewer_than_k_target_pixels_is_not_in_view():
+    scene = two_rooms_with_vases()
+    env = SimEnv(scene, CFG, Pose2D(2.1, 2.0, 0.0), start_tilt_rad=math.radians(-30))
+    ids = env.observe().instance_ids
+    n = int((ids == 100).sum())
+    assert check_success(scene, ids, env.x_m, env.y_m, [100], n, 1.0).success
+    r = check_success(scene, ids, env.x_m, env.y_m, [100], n + 1, 1.0)
+    assert not r.success and r.reason == "target not in view"
