@@ -216,6 +216,7 @@ async def sse_latency(url: str, robot: BenchRobot, n_clients: int, duration_s: f
     counts = [0] * n_clients
     ready = asyncio.Event()
     opened = [0]
+    seen: list[set[str]] = [set() for _ in range(n_clients)]
     phase_start_ns = [1 << 62]  # receipts of states published before the phase began are not counted
 
     async def client(k: int) -> None:
@@ -237,7 +238,9 @@ async def sse_latency(url: str, robot: BenchRobot, n_clients: int, duration_s: f
                             d.get("id") == robot.rid
                             and t.startswith("t=")
                             and int(t[2:]) >= phase_start_ns[0]
+                            and t not in seen[k]  # a view re-sent without a new state counts once
                         ):
+                            seen[k].add(t)
                             lat_ms.append((time.time_ns() - int(t[2:])) / 1e6)
                             counts[k] += 1
 

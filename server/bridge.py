@@ -118,6 +118,10 @@ class Bridge:
             for m in self.store.active_missions(robot_id):
                 self.control.finish(m["id"], "interrupted", "robot lost (liveliness token gone)")
 
+    def handle(self, robot_id: str, msg: WireMessage) -> None:
+        """Route one message as if it came from the bus (snapshot replies)."""
+        self._on_message(robot_id, msg)
+
     def _on_message(self, robot_id: str, msg: WireMessage) -> None:
         if self._closing.is_set():
             return

@@ -72,7 +72,7 @@ class ServerContext:
             return None
         for part in (reply.state, reply.map, reply.frontiers, reply.path):
             if part is not None:
-                self.bridge._on_message(robot_id, part)
+                self.bridge.handle(robot_id, part)
         return reply
 
     async def _watch_stale(self) -> None:

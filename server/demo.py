@@ -67,7 +67,9 @@ class Children:
 
     def start(self, name: str, cmd: list[str], env: dict[str, str]) -> subprocess.Popen:
         # Children's stdout goes to our stderr: the demo's stdout is the one Dashboard line.
-        p = subprocess.Popen(cmd, env=env, start_new_session=True, stdin=subprocess.DEVNULL, stdout=sys.stderr)
+        p = subprocess.Popen(
+            cmd, env=env, start_new_session=True, stdin=subprocess.DEVNULL, stdout=sys.stderr
+        )
         self.procs.append((name, p))
         return p
 
@@ -158,11 +160,16 @@ def run(args: argparse.Namespace) -> int:
                 env,
             )  # fmt: skip
         print(f"Dashboard: {url}/?token={token}", flush=True)
+        reported: set[str] = set()
         while not stop.wait(0.5):
             if server.poll() is not None:
                 sys.stderr.write(f"drnav demo: the server exited with {server.returncode}; stopping\n")
                 code = 1
                 break
+            for name, p in children.procs[1:]:
+                if p.poll() is not None and name not in reported:
+                    reported.add(name)
+                    sys.stderr.write(f"drnav demo: {name} exited with {p.returncode} (see its log above)\n")
     finally:
         children.stop_all()
         for s, h in old.items():

@@ -121,6 +121,9 @@ class _RobotScene:
         self.det_markers: OrderedDict[int, tuple[str, tuple[float, float, float], str]] = OrderedDict()
         self.det_dirty: set[int] = set()
         self.det_verdict: dict[int, str] = {}
+        self.last_agreed: tuple[str, tuple[float, float, float]] | None = None
+        """The latest proposal the validator agreed with; shown as FOUND once the mission succeeds."""
+        self.last_pose: tuple[float, float] | None = None
         self.target_found: tuple[str, tuple[float, float, float]] | None = None
         self.target_dirty = False
         self.mission_id: str | None = None
@@ -186,6 +189,8 @@ class SceneView:
                 r.map_dirty |= res.applied
             elif isinstance(msg, RobotState | Frontiers | Path | CameraFrame):
                 r.pending[type(msg).__name__] = msg
+                if isinstance(msg, RobotState):
+                    r.last_pose = (msg.x_m, msg.y_m)
             elif isinstance(msg, Detections):
                 if msg.mission_id != r.mission_id:
                     self._reset_mission(r, msg.mission_id)
@@ -210,6 +215,13 @@ class SceneView:
             r = self._robot(mission["robot_id"])
             if mission["id"] != r.mission_id:
                 self._reset_mission(r, mission["id"])
+            if mission["status"] == "succeeded" and r.target_found is None:
+                found = r.last_agreed
+                if found is None and r.last_pose is not None:
+                    found = (mission["target"], (r.last_pose[0], r.last_pose[1], 0.3))
+                if found is not None:
+                    r.target_found = (mission["target"], found[1])
+                    r.target_dirty = True
         self._wake.set()
 
     def on_verdict(self, robot_id: str, verdict: dict[str, Any]) -> None:
@@ -222,8 +234,7 @@ class SceneView:
             r.det_dirty.add(det_id)
             marker = r.det_markers.get(det_id)
             if kind == "agree" and marker is not None:
-                r.target_found = (marker[0], marker[1])
-                r.target_dirty = True
+                r.last_agreed = (marker[0], marker[1])
         self._wake.set()
 
     def _reset_mission(self, r: _RobotScene, mission_id: str | None) -> None:
@@ -231,6 +242,7 @@ class SceneView:
         r.det_markers.clear()
         r.det_verdict.clear()
         r.mission_id = mission_id
+        r.last_agreed = None
         if r.target_found is not None:
             r.target_found = None
             r.target_dirty = True

@@ -40,7 +40,8 @@ function renderHead() {
   if (!m) { head.replaceChildren(el("span", { class: "muted" }, `${S.selected}: no missions yet.`)); }
   else {
     head.replaceChildren(el("b", {}, `${m.robot_id}: find “${m.target}” `), statusBadge(m.status),
-      el("span", { class: "muted" }, ` · ${m.id}`), m.description ? el("div", { class: "muted" }, m.description) : null);
+      el("span", { class: "muted" }, ` · ${m.id}`));
+    if (m.description) head.append(el("div", { class: "muted" }, m.description));
   }
   $("cancel").disabled = !(m && ACTIVE.has(m.status));
 }
