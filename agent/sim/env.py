@@ -60,6 +60,9 @@ class SimConfig:
     """Seed of the actuation and pose-sensor noise."""
     step_dt_s: float = 0.1
     """Simulated time per action, seconds (frame ``stamp_ns``)."""
+    start_stamp_ns: int = START_STAMP_NS
+    """``stamp_ns`` of the first frame (Unix ns). The fixed default keeps runs reproducible; a live demo can pass
+    ``time.time_ns()``."""
 
     def intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics.from_hfov(self.width, self.height, math.radians(self.hfov_deg))
@@ -147,7 +150,7 @@ class SimEnv:
             pyaw = wrap_angle_rad(pyaw + math.radians(float(self._rng.normal(0, c.pose_noise_yaw_std_deg))))
         pose = Pose2D(px, py, pyaw)
         camera = CameraPose(px, py, pyaw, c.camera_height_m, self.tilt_rad)
-        stamp = START_STAMP_NS + int(self.steps * c.step_dt_s * 1e9)
+        stamp = c.start_stamp_ns + int(self.steps * c.step_dt_s * 1e9)
         self._frame = Frame(rgb, depth, ids, visible, self.intrinsics, camera, pose, self.steps, stamp)
         return self._frame
 

@@ -123,3 +123,10 @@ def test_random_start_is_traversable_and_seeded():
     assert a == b
     env = SimEnv(scene, SMALL, a)
     assert env.grid.is_traversable(a.x_m, a.y_m)
+
+
+def test_frame_stamps_follow_the_simulated_clock():
+    cfg = SimConfig(width=16, height=12, step_dt_s=0.5, start_stamp_ns=1_000_000_000)
+    env = env_at(1.0, 1.0, 0.0, cfg)
+    assert env.observe().stamp_ns == 1_000_000_000
+    assert env.step(Action.ROTATE_LEFT).frame.stamp_ns == 1_500_000_000
