@@ -60,7 +60,9 @@ def child(port: int) -> int:
             apply_ms = (time.perf_counter() - t0) * 1e3
             crc = zlib.crc32(dec.cells.tobytes()) if dec.cells is not None else 0
             crc = zlib.crc32(dec.room.tobytes(), crc) if dec.room is not None else crc
-            data = {"seq": msg.seq, "apply_ms": apply_ms, "exact": not res.needs_keyframe, "crc": crc}
+            peer_ms = (time.perf_counter() - t0) * 1e3  # apply + the checksum, both outside the transport
+            data = {"seq": msg.seq, "apply_ms": apply_ms, "peer_ms": peer_ms, "exact": not res.needs_keyframe}
+            data["crc"] = crc
             bus.publish(
                 B, messages.MissionEvent(mission_id="bench", event="map-ack", status="exploring", data=data)
             )
@@ -201,7 +203,7 @@ def bench_map(bus: Bus, echo: Echo, n: int, reps: int) -> dict:
     labels = ["Kitchen", "LivingRoom", "Bedroom", "Bathroom", "Office", "DiningRoom", "Hallway"]
     out: dict = {"grid": f"{n}x{n}"}
     for kind in ("keyframe", "delta"):
-        enc_ms, e2e_ms, apply_ms, sizes, frames = [], [], [], [], []
+        enc_ms, e2e_ms, apply_ms, peer_ms, sizes, frames = [], [], [], [], [], []
         for _ in range(reps):
             if kind == "delta":  # a sensor sweep: a 3 m disc around a random point becomes explored
                 ci, cj = rng.integers(70, n - 70, 2)
@@ -224,8 +226,9 @@ def bench_map(bus: Bus, echo: Echo, n: int, reps: int) -> dict:
             assert ack["exact"] and ack["crc"] == zlib.crc32(room.tobytes(), zlib.crc32(cells.tobytes()))
             e2e_ms.append(lat + enc_ms[-1])
             apply_ms.append(ack["apply_ms"])
+            peer_ms.append(ack["peer_ms"])
         raw_ms = raw_roundtrip_ms(bus, echo, frames[len(frames) // 2], reps)
-        transfer = float(np.median(e2e_ms)) - float(np.median(enc_ms)) - float(np.median(apply_ms))
+        transfer = float(np.median(np.array(e2e_ms) - np.array(enc_ms) - np.array(peer_ms)))
         out[kind] = {
             "bytes": int(np.median(sizes)),
             "tiles": len(upd.tiles),
@@ -244,7 +247,7 @@ def bench_exploration(bus: Bus, echo: Echo, steps: int, rate_hz: float = 5.0) ->
     world_cells, world_room = synthetic_house(800, seed=7)
     res, chunk = 0.05, 64
     t = [0.0]
-    enc = MapStreamEncoder(keyframe_interval_s=5.0, clock=lambda: t[0])
+    enc = MapStreamEncoder(clock=lambda: t[0])  # default keyframe interval
     full = MapStreamEncoder(keyframe_interval_s=0.0, clock=lambda: t[0])
     known = np.zeros_like(world_cells)
     known_room = np.zeros_like(world_room)
@@ -298,6 +301,7 @@ def bench_exploration(bus: Bus, echo: Echo, steps: int, rate_hz: float = 5.0) ->
     return {
         "steps": steps,
         "rate_hz": rate_hz,
+        "keyframe_interval_s": enc.keyframe_interval_s,
         "final_grid": f"{cells.shape[0]}x{cells.shape[1]}",
         "growths": growths,
         "keyframes": keyframes,
@@ -377,7 +381,7 @@ def report(r: dict) -> None:
     e = r["exploration"]
     print(
         f"\nexploration ({e['steps']} updates at {e['rate_hz']:g} Hz, map grew {e['growths']}x to {e['final_grid']},"
-        f" {e['keyframes']} keyframes): delta stream {e['delta_stream_Bps'] / 1e3:.1f} kB/s, full frames "
+        f" {e['keyframes']} keyframes, one per {e['keyframe_interval_s']:g} s): delta stream {e['delta_stream_Bps'] / 1e3:.1f} kB/s, full frames "
         f"{e['full_frames_Bps'] / 1e3:.1f} kB/s, ratio {100 * e['ratio']:.1f}% (goal < 10%); "
         f"peer grid exact: {e['peer_exact']}"
     )

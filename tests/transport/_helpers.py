@@ -23,6 +23,18 @@ def wait_until(pred: Callable[[], bool], timeout_s: float = 5.0, interval_s: flo
     return bool(pred())
 
 
+def wait_matched(bus: Bus, key: str, kind: str = "subscriber", timeout_s: float = 5.0) -> None:
+    """Wait until ``bus`` sees a matching subscriber (or queryable) for the concrete ``key``.
+
+    Declarations take a moment to reach the other peer; publishing before that loses the sample.
+    """
+    probe = bus._session.declare_querier(key) if kind == "queryable" else bus._session.declare_publisher(key)
+    try:
+        assert wait_until(lambda: probe.matching_status.matching, timeout_s), f"no {kind} for {key} seen"
+    finally:
+        probe.undeclare()
+
+
 @contextmanager
 def bus_pair(port: int, **kw) -> Iterator[tuple[Bus, Bus]]:
     """A server bus listening on 127.0.0.1:port and an agent bus connected to it."""

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from tests.transport._helpers import bus_pair, same_content, sample_messages, wait_until
+from tests.transport._helpers import bus_pair, same_content, sample_messages, wait_matched, wait_until
 from transport import (
     Bus,
     BusClosedError,
@@ -29,7 +29,8 @@ def test_every_topic_message_round_trips_through_the_bus(tcp_port: int) -> None:
     got: list[tuple[str, messages.WireMessage]] = []
     with bus_pair(tcp_port) as (server, agent):
         server.subscribe("drnav/*/**", lambda rid, msg: got.append((rid, msg)))
-        time.sleep(0.2)
+        for topic in messages.TOPICS:
+            wait_matched(agent, f"drnav/sim-0/{topic}")
         sent = [agent.publish("sim-0", m) for m in TOPIC_MESSAGES]
         assert wait_until(lambda: len(got) >= len(sent), 5.0), got
     by_type = {type(m): (rid, m) for rid, m in got}
@@ -52,7 +53,8 @@ def test_every_queryable_round_trips(tcp_port: int) -> None:
                 return samples[rep_cls]
 
             agent.serve("sim-0", name, handler)
-        time.sleep(0.2)
+        for name in messages.QUERYABLES:
+            wait_matched(server, f"drnav/sim-0/{name}", "queryable")
         for name, (req_cls, rep_cls) in messages.QUERYABLES.items():
             reply = server.request("sim-0", name, samples[req_cls], timeout_s=2.0)
             assert type(reply) is rep_cls and reply.robot_id == "sim-0"
@@ -85,7 +87,8 @@ def test_slow_responder_times_out_and_handler_errors_come_back(tcp_port: int) ->
         agent.serve("sim-0", "estop", slow)
         agent.serve("sim-0", "cancel", broken)
         agent.serve("sim-0", "goal", lambda req: messages.EStopReply(estop=False))  # wrong reply type
-        time.sleep(0.2)
+        for name in ("estop", "cancel", "goal"):
+            wait_matched(server, f"drnav/sim-0/{name}", "queryable")
         t0 = time.monotonic()
         with pytest.raises(BusTimeoutError, match="within 0.3 s"):
             server.request("sim-0", "estop", messages.EStopRequest(engage=True), timeout_s=0.3)
@@ -146,7 +149,7 @@ def test_restarted_subscriber_gets_every_mission_event_it_missed(tcp_port: int) 
     with bus_pair(tcp_port) as (server, agent):
         first: list[messages.MissionEvent] = []
         sub = server.subscribe("drnav/*/events", lambda rid, m: first.append(m))
-        time.sleep(0.2)
+        wait_matched(agent, "drnav/sim-0/events")
         for i in range(5):
             agent.publish("sim-0", messages.MissionEvent(mission_id="m-1", event=f"e{i}", status="exploring"))
         assert wait_until(lambda: len(first) == 5)
@@ -164,20 +167,27 @@ def test_slow_subscriber_drops_oldest_telemetry_but_never_events(tcp_port: int) 
     gate = threading.Event()
     got: list[messages.WireMessage] = []
 
+    warm: list[messages.WireMessage] = []
+
     def slow(rid: str, msg: messages.WireMessage) -> None:
+        if isinstance(msg, messages.Path):  # the warm-up message
+            warm.append(msg)
+            return
         gate.wait(5.0)
         got.append(msg)
 
     with bus_pair(tcp_port) as (server, agent):
         server.subscribe("drnav/sim-0/**", slow, queue_size=4, history=False)
-        time.sleep(0.2)
+        # Wait until the subscription reached the publisher's side, so nothing is lost before it.
+        assert wait_until(lambda: bool(agent.publish("sim-0", messages.Path())) and bool(warm), 5.0)
+        received0 = server.stats.received
         for i in range(30):
             agent.publish("sim-0", messages.RobotState(x_m=0, y_m=0, yaw_rad=0, step=i))
             if i % 3 == 0:
                 agent.publish(
                     "sim-0", messages.MissionEvent(mission_id="m", event=f"e{i}", status="exploring")
                 )
-        assert wait_until(lambda: server.stats.received >= 40, 5.0)
+        assert wait_until(lambda: server.stats.received >= received0 + 40, 10.0), server.stats
         gate.set()
         assert wait_until(lambda: sum(isinstance(m, messages.MissionEvent) for m in got) == 10, 5.0)
         time.sleep(0.2)
@@ -187,7 +197,7 @@ def test_slow_subscriber_drops_oldest_telemetry_but_never_events(tcp_port: int) 
     assert events == [f"e{i}" for i in range(0, 30, 3)]
     assert stats.dropped_queue > 0 and stats.per_key["drnav/sim-0/events"].dropped_queue == 0
     assert steps == sorted(steps) and steps[-1] == 29  # the newest state survives
-    assert len(steps) + stats.dropped_queue == 30
+    assert len(steps) + stats.per_key["drnav/sim-0/state"].dropped_queue == 30
 
 
 def test_liveliness_in_process(tcp_port: int) -> None:
@@ -205,7 +215,7 @@ def test_close_is_idempotent_and_nothing_arrives_after_it(tcp_port: int) -> None
     got: list[messages.WireMessage] = []
     with bus_pair(tcp_port) as (server, agent):
         sub = server.subscribe("drnav/*/path", lambda rid, m: got.append(m))
-        time.sleep(0.2)
+        wait_matched(agent, "drnav/sim-0/path")
         agent.publish("sim-0", messages.Path())
         assert wait_until(lambda: len(got) == 1)
         sub.close()
@@ -268,7 +278,6 @@ def test_config_file_is_passed_through(tcp_port: int, tmp_path) -> None:
     with Bus(BusConfig(config_file=str(path))) as server, Bus(BusConfig.agent(tcp_port)) as agent:
         got: list[messages.WireMessage] = []
         server.subscribe("drnav/*/path", lambda rid, m: got.append(m))
-        assert wait_until(lambda: bool(server._session.info.peers_zid()))
-        time.sleep(0.2)
+        wait_matched(agent, "drnav/sim-0/path")
         agent.publish("sim-0", messages.Path(planner="grid"))
         assert wait_until(lambda: len(got) == 1)

@@ -5,11 +5,10 @@ from __future__ import annotations
 import json
 import logging
 import random
-import time
 
 import pytest
 
-from tests.transport._helpers import bus_pair, same_content, sample_messages, wait_until
+from tests.transport._helpers import bus_pair, same_content, sample_messages, wait_matched, wait_until
 from transport import RemoteError, codec, keys, messages
 
 MAX_BYTES = 256 * 1024
@@ -63,7 +62,8 @@ def test_fuzzed_payloads_on_every_topic_leave_the_subscriber_alive_and_counting(
     sent_bad: dict[str, int] = {}
     with bus_pair(tcp_port, max_payload_bytes=MAX_BYTES) as (server, agent):
         server.subscribe("drnav/**", lambda rid, m: got.append(m), queue_size=1024, history=False)
-        time.sleep(0.2)
+        for topic in keys.TOPICS:
+            wait_matched(agent, f"drnav/sim-0/{topic}")
         with caplog.at_level(logging.WARNING, logger="transport.bus"):
             for topic in keys.TOPICS:
                 key = keys.topic_key("sim-0", topic)
@@ -98,7 +98,7 @@ def test_fuzzed_payloads_on_every_topic_leave_the_subscriber_alive_and_counting(
 def test_bad_requests_get_an_error_reply_and_the_queryable_keeps_serving(tcp_port: int) -> None:
     with bus_pair(tcp_port) as (server, agent):
         agent.serve("sim-0", "estop", lambda req: messages.EStopReply(estop=req.engage))
-        time.sleep(0.2)
+        wait_matched(server, "drnav/sim-0/estop", "queryable")
         for payload in [b"", b"garbage", codec.encode(messages.CancelRequest()), b'{"engage": true}']:
             replies = list(server._session.get("drnav/sim-0/estop", payload=payload, timeout=2.0))
             assert len(replies) == 1 and replies[0].err is not None
@@ -107,6 +107,6 @@ def test_bad_requests_get_an_error_reply_and_the_queryable_keeps_serving(tcp_por
         assert reply.estop is True
         assert agent.stats.dropped_decode == 4
         agent.serve("sim-0", "cancel", lambda req: None)  # a handler bug
-        time.sleep(0.2)
+        wait_matched(server, "drnav/sim-0/cancel", "queryable")
         with pytest.raises(RemoteError, match="handler returned NoneType"):
             server.request("sim-0", "cancel", messages.CancelRequest())

@@ -47,7 +47,7 @@ def _apply_step(cells: np.ndarray, room: np.ndarray, origin: list[float], step: 
     return cells, room, origin
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     steps=st.lists(_step, min_size=1, max_size=25),
     lost=st.lists(st.booleans(), min_size=25, max_size=25),
@@ -58,6 +58,7 @@ def test_decoder_converges_despite_lost_updates_and_late_join(steps, lost, join_
     clock = FakeClock()
     enc = MapStreamEncoder(tile_size=tile_size, keyframe_interval_s=3.0, clock=clock)
     dec = MapStreamDecoder()
+    cache = MapTileCache()  # the publishing bus's mirror, for snapshots
     res_m, origin = 0.05, [-2.0, -3.0]
     cells = np.zeros((150, 170), np.uint8)
     room = np.zeros_like(cells)
@@ -70,6 +71,7 @@ def test_decoder_converges_despite_lost_updates_and_late_join(steps, lost, join_
         )
         if upd is None:
             continue
+        cache.apply(upd)
         # Through the wire codec, as a subscriber would receive it.
         upd = codec.decode(codec.encode(upd))
         if k < join_at or lost[k]:
@@ -85,6 +87,12 @@ def test_decoder_converges_despite_lost_updates_and_late_join(steps, lost, join_
         if not res.needs_keyframe:
             # Whenever the decoder claims to be exact, it is.
             assert np.array_equal(dec.cells, cells) and np.array_equal(dec.room, room)
+    # A snapshot from the publisher's tile cache makes a fresh receiver exact.
+    snap = cache.keyframe()
+    assert snap is not None
+    fresh = MapStreamDecoder()
+    assert not fresh.apply(codec.decode(codec.encode(snap))).needs_keyframe
+    assert np.array_equal(fresh.cells, cells) and np.array_equal(fresh.room, room)
     # A keyframe on request always makes the receiver exact.
     enc.request_keyframe()
     clock.t += 0.1
@@ -145,11 +153,39 @@ def test_delta_before_keyframe_and_geometry_mismatch_ask_for_a_keyframe() -> Non
     dec = MapStreamDecoder()
     res = dec.apply(delta)
     assert not res.applied and res.needs_keyframe and "before any keyframe" in res.reason
-    grown = enc.encode(np.pad(cells, ((0, 10), (0, 0))), res_m=0.05, origin_xy_m=(0.0, 0.0))
-    assert grown is not None and grown.kind == "keyframe"  # growth forces a keyframe
+    # Growth that is not a whole-tile shift (10 rows at the top moves the origin by 0.5 m): a keyframe.
+    grown = enc.encode(np.pad(cells, ((10, 0), (0, 0))), res_m=0.05, origin_xy_m=(0.0, -0.5))
+    assert grown is not None and grown.kind == "keyframe"
     assert dec.apply(grown).applied and dec.cells is not None and dec.cells.shape == (74, 64)
     stale = delta.model_copy(update={"seq": grown.seq + 1})
     assert dec.apply(stale).reason == "delta for a different map geometry"
+    assert dec.apply(grown).applied  # a keyframe repairs it
+
+
+def test_whole_tile_growth_is_a_small_delta_and_stays_exact() -> None:
+    enc = MapStreamEncoder(keyframe_interval_s=1e9)
+    cache = MapTileCache()
+    dec = MapStreamDecoder()
+    cells = np.zeros((128, 128), np.uint8)
+    cells[10:120, 10:120] = messages.MapCell.FREE
+    first = enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0))
+    assert first is not None
+    cache.apply(first)
+    dec.apply(first)
+    # Grow by one 64-cell chunk at the top and left (origin moves by -3.2 m) and one at the bottom.
+    big = np.pad(cells, ((64, 64), (64, 0)))
+    big[60:70, 60:70] = messages.MapCell.OBSTACLE  # new content across the old corner
+    upd = enc.encode(big, res_m=0.05, origin_xy_m=(-3.2, -3.2))
+    assert upd is not None and upd.kind == "delta" and upd.width == 192 and upd.height == 256
+    assert len(upd.tiles) <= 4 and len(codec.encode(upd)) < len(codec.encode(first))
+    cache.apply(upd)
+    res = dec.apply(codec.decode(codec.encode(upd)))
+    assert res.applied and not res.needs_keyframe, res
+    assert np.array_equal(dec.cells, big) and dec.origin_xy_m == (-3.2, -3.2)
+    snap = cache.keyframe()
+    assert snap is not None
+    fresh = MapStreamDecoder()
+    assert not fresh.apply(snap).needs_keyframe and np.array_equal(fresh.cells, big)
 
 
 def test_corrupt_tile_leaves_the_grid_intact_and_asks_for_a_keyframe() -> None:
