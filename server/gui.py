@@ -70,12 +70,16 @@ class GuiPanels:
         role = self.roles.role_for_client(self.server, client.client_id)
         gui = client.gui
         options = self._robot_options()
+        # Start on the robot that is doing something (a mission, else online), not just the first by name.
+        robots = self.fleet.list()
+        busy = [r["id"] for r in robots if r["mission_id"]] + [r["id"] for r in robots if r["online"]]
+        first = busy[0] if busy else options[0]
         gui.add_markdown(
             f"**drnav mission control** · {'operator' if role is Role.OPERATOR else 'viewer (read-only)'}"
         )
-        robot = gui.add_dropdown("Robot", options, initial_value=options[0])
+        robot = gui.add_dropdown("Robot", options, initial_value=first)
         status = gui.add_markdown("")
-        panel = _Panel(client, role, robot, status, selected=None if options[0] == NO_ROBOT else options[0])
+        panel = _Panel(client, role, robot, status, selected=None if first == NO_ROBOT else first)
         robot.on_update(lambda _ev, p=panel: self._on_select(p))
         if role is Role.OPERATOR:
             target = gui.add_text("Target", initial_value="", hint="object to find, e.g. Mug")
