@@ -98,3 +98,20 @@ def test_liveliness_reports_offline_within_a_second_of_sigkill(tcp_port: int) ->
             assert wait_until(lambda: changes[-1][1:] == ("sim-0", False), 2.0), changes
             assert changes[-1][0] - t_kill < 1.0
         assert server.alive_robots() == []
+
+
+def test_a_process_that_forgets_to_close_its_buses_still_exits(tcp_port: int) -> None:
+    # zenoh-python joins its callback threads before atexit handlers run; the bus must close first.
+    code = (
+        "from transport import Bus, BusConfig, messages\n"
+        f"s = Bus(BusConfig.server({tcp_port})); a = Bus(BusConfig.agent({tcp_port}))\n"
+        "s.subscribe('drnav/**', lambda rid, m: None)\n"
+        "s.watch_alive(lambda rid, alive: None)\n"
+        "a.declare_alive('sim-0'); a.serve('sim-0', 'snapshot')\n"
+        "for i in range(20): a.publish('sim-0', messages.RobotState(x_m=0, y_m=0, yaw_rad=0))\n"
+        "print('done', flush=True)\n"
+    )
+    t0 = time.monotonic()
+    res = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and res.stdout.strip() == "done", res.stderr
+    assert time.monotonic() - t0 < 20.0
