@@ -9,10 +9,11 @@ plays the robots itself over the real bus from this process:
    through the store and the bus. Baseline, same run: ``GET /healthz`` (no auth, no work) at the same rates.
 2. Agent publish -> SSE receipt latency, one client (a RobotState carries its publish time).
 3. The same with 50 SSE clients at once (fan-out), with the fraction of states each client received.
-4. Server memory (RSS) over a shortened 3-robot run: three robots publish state (10 Hz), camera frames
-   (5 Hz), map tile deltas (2 Hz) and frontiers/path (2 Hz) and run missions back to back with events,
-   detections and verdicts (crops), while one SSE client and one viser client watch. ``--memory-s`` sets
-   the duration (default 90 s; the issue's 10 minutes is ``--memory-s 600``).
+4. Server memory (RSS) over a shortened 3-robot demo: ``drnav demo --robots 3`` (real simulated agents), kept
+   busy with back-to-back missions through the API, while one SSE client and one viser client watch.
+   ``--memory-s`` sets the duration (default 90 s; the issue's 10 minutes is ``--memory-s 600``). Without
+   ``drnav agent`` (or with ``--synthetic``) this process plays three robots instead: state 10 Hz, camera
+   5 Hz, map deltas, frontiers and path 2 Hz, and missions with events, detections and verdicts.
 
 Prints a table and a JSON object; ``--json PATH`` also writes the JSON.
 """
@@ -324,13 +325,80 @@ def robot_world(robot: BenchRobot, stop_evt: threading.Event) -> None:
         stop_evt.wait(max(0.0, 0.1 - (time.monotonic() - t)))
 
 
+def _server_child(demo_pid: int) -> int:
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == demo_pid and b"server" in cmd:
+            return int(d.name)
+    raise SystemExit("could not find the demo's server process")
+
+
+def memory_run_demo(tmp: Path, seconds: float) -> dict:
+    """``drnav demo --robots 3`` with real simulated agents kept busy with missions; server RSS sampled."""
+    port, zport = free_port(), free_port()
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    with open(tmp / "demo.log", "w") as err:
+        demo = subprocess.Popen(
+            [sys.executable, "-m", "drnav_cli", "demo", "--robots", "3", "--port", str(port), "--zenoh-port",
+             str(zport), "--db", str(tmp / "demo.db")],
+            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=err, text=True, start_new_session=True,
+        )  # fmt: skip
+    try:
+        line = demo.stdout.readline()
+        if not line.startswith("Dashboard: "):
+            raise SystemExit("demo did not start: " + (tmp / "demo.log").read_text()[-2000:])
+        url, token = line.split("Dashboard: ")[1].strip().split("/?token=")
+        global TOKEN
+        TOKEN = token
+        pid = _server_child(demo.pid)
+        targets = ["Mug", "Laptop", "Television", "HousePlant", "Bowl", "Vase", "Apple", "AlarmClock"]
+        sent = [0]
+
+        def keep_busy(c: httpx.Client) -> None:
+            for r in c.get("/api/v1/robots").json():
+                if r["online"] and not r["mission_id"] and not r["estop"]:
+                    res = c.post(f"/api/v1/robots/{r['id']}/missions", json={"target": targets[sent[0] % 8]})
+                    sent[0] += res.status_code == 201
+
+        return _watch_memory(url, pid, seconds, keep_busy) | {"source": "drnav demo --robots 3 (real sim agents)",
+                                                            "missions_started": sent[0]}  # fmt: skip
+    finally:
+        os.killpg(demo.pid, signal.SIGINT)
+        try:
+            demo.wait(15)
+        except subprocess.TimeoutExpired:
+            os.killpg(demo.pid, signal.SIGKILL)
+        demo.stdout.close()
+
+
 def memory_run(url: str, endpoint: str, pid: int, seconds: float) -> dict:
+    """Synthetic 3-robot load from this process (used when ``drnav agent`` is not installed)."""
     bus = Bus(BusConfig(connect=[endpoint]))
     robots = [BenchRobot(bus, f"robot-{k}", accept_goals=False) for k in range(3)]
     stop_evt = threading.Event()
     threads = [threading.Thread(target=robot_world, args=(r, stop_evt), daemon=True) for r in robots]
     for t in threads:
         t.start()
+    try:
+        return _watch_memory(url, pid, seconds, None) | {
+            "source": "synthetic 3-robot telemetry from the bench"
+        }
+    finally:
+        stop_evt.set()
+        for t in threads:
+            t.join(2)
+        for r in robots:
+            r.close()
+        bus.close()
+
+
+def _watch_memory(url: str, pid: int, seconds: float, tick) -> dict:
     # A watching browser: one SSE stream and one viser WebSocket (through the relay).
     sse_stop = threading.Event()
 
@@ -362,18 +430,15 @@ def memory_run(url: str, endpoint: str, pid: int, seconds: float) -> dict:
         print(f"(viser client not attached: {e})")
     samples: list[tuple[float, float]] = []
     t0 = time.monotonic()
-    while time.monotonic() - t0 < seconds:
-        samples.append((time.monotonic() - t0, rss_mib(pid)))
-        time.sleep(max(1.0, seconds / 60))
-    stop_evt.set()
+    with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=10) as c:
+        while time.monotonic() - t0 < seconds:
+            samples.append((time.monotonic() - t0, rss_mib(pid)))
+            if tick is not None:
+                tick(c)
+            time.sleep(max(1.0, seconds / 60))
     sse_stop.set()
-    for t in threads:
-        t.join(2)
     if viser_ws is not None:
         viser_ws.close()
-    for r in robots:
-        r.close()
-    bus.close()
     rss = [s[1] for s in samples]
     warm = [s[1] for s in samples if s[0] >= seconds * 0.25]
     slope = (
@@ -396,6 +461,9 @@ def main() -> int:
     ap.add_argument("--rate-s", type=float, default=4.0, help="seconds per request-rate phase")
     ap.add_argument("--sse-s", type=float, default=6.0, help="seconds per SSE latency phase")
     ap.add_argument("--memory-s", type=float, default=90.0, help="seconds of the 3-robot memory run")
+    ap.add_argument(
+        "--synthetic", action="store_true", help="memory run with synthetic robots, not drnav demo"
+    )
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     results: dict = {"machine": "2-core shared CPU, no GPU (loopback; load generator on the same cores)"}
@@ -437,11 +505,14 @@ def main() -> int:
             stop(proc)
         mem_dir = tmp / "mem"
         mem_dir.mkdir()
-        proc, url, endpoint = start_server(mem_dir)
-        try:
-            results["memory_3_robots"] = memory_run(url, endpoint, proc.pid, args.memory_s)
-        finally:
-            stop(proc)
+        if (ROOT / "agent" / "control" / "cli.py").exists() and not args.synthetic:
+            results["memory_3_robots"] = memory_run_demo(mem_dir, args.memory_s)
+        else:
+            proc, url, endpoint = start_server(mem_dir)
+            try:
+                results["memory_3_robots"] = memory_run(url, endpoint, proc.pid, args.memory_s)
+            finally:
+                stop(proc)
 
     print(f"\nMission-control server benchmark — {results['machine']}\n")
     print(f"{'request':38} {'rate':>5} {'achieved':>9} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8}  codes")
