@@ -36,7 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--zenoh-connect", action="append", default=[], help="Zenoh endpoint to connect to")
     parser.add_argument("--zenoh-config", type=Path, default=None, help="Zenoh JSON5 config file")
     parser.add_argument("--no-viser", action="store_true", help="do not run the 3D view")
-    parser.add_argument("--request-timeout-s", type=float, default=2.0, help="robot answer timeout, seconds")
+    parser.add_argument(
+        "--request-timeout-s", type=float, default=None, help="robot answer timeout (default 2 s)"
+    )
     parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
 
 
@@ -44,16 +46,15 @@ def build(args: argparse.Namespace) -> tuple[Settings, TokenBook, str | None]:
     """Settings and tokens from the arguments; a generated operator token when none is configured."""
     env_tokens = os.environ.get("DRNAV_TOKENS", "")
     kw: dict[str, Any] = {
-        "host": args.host,
-        "port": args.port,
-        "db": args.db,
         "tokens_file": args.tokens,
         "tokens": env_tokens,
         "zenoh_connect": args.zenoh_connect,
         "zenoh_config": args.zenoh_config,
         "viser": not args.no_viser,
-        "request_timeout_s": args.request_timeout_s,
     }
+    for name in ("host", "port", "db", "request_timeout_s"):
+        if getattr(args, name) is not None:
+            kw[name] = getattr(args, name)
     if args.zenoh_listen is not None:
         kw["zenoh_listen"] = args.zenoh_listen
     settings = Settings(**kw)
