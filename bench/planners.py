@@ -28,7 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from agent.planning import Costmap, get_planner, load_map_yaml  # noqa: E402
-from agent.planning.metrics import clearance_field_m, path_stats, sample_cells  # noqa: E402
+from agent.planning.metrics import clearance_field_m, path_stats  # noqa: E402
 from agent.planning.query import build_map_data  # noqa: E402
 
 PLANNERS = ("fmm", "medial-axis", "grid")  # fmm first: its geodesic is every planner's length reference
@@ -56,10 +56,22 @@ def sample_pairs(
     return pairs
 
 
-def path_is_valid(cm: Costmap, path: np.ndarray) -> bool:
-    """Independent check: dense samples along every segment avoid lethal cells."""
-    cells = sample_cells(cm, path, step_cells=0.05)
-    return bool((cm.cost[cells[:, 0], cells[:, 1]] != 254).all())
+def path_is_valid(cm: Costmap, path: np.ndarray, lethal_cost: int) -> bool:
+    """Independent check: dense samples along every segment stay in passable cells.
+
+    Vertices sit on cell centres, so diagonal segments run exactly through grid corners; an irrational
+    sampling phase keeps samples off those ambiguous points."""
+    uv = cm.world_to_grid(path)
+    passable = (cm.cost < lethal_cost) | (cm.cost == 255)
+    h, w = cm.shape
+    for a, b in zip(uv[:-1], uv[1:], strict=True):
+        n = max(2, int(np.ceil(np.hypot(*(b - a)) * 20)))
+        t = (np.arange(n) + 0.3819660112501051) / n
+        p = a + t[:, None] * (b - a)
+        i, j = np.floor(p[:, 1]).astype(np.int64), np.floor(p[:, 0]).astype(np.int64)
+        if i.min() < 0 or j.min() < 0 or i.max() >= h or j.max() >= w or not passable[i, j].all():
+            return False
+    return True
 
 
 def time_skeletons(cm: Costmap, comp_mask: np.ndarray, big: bool) -> dict[str, dict[str, float]]:
@@ -139,7 +151,7 @@ def bench_map(yaml_path: Path, n_pairs: int, seed: int, cold_samples: int, letha
                     mean_clear_m=st.mean_clearance_m,
                     max_cost=st.max_cost,
                     mean_cost=st.mean_cost,
-                    valid=path_is_valid(cm, r.path_xy_m),
+                    valid=path_is_valid(cm, r.path_xy_m, lethal_cost),
                 )
                 # replan: same goal, start moved ~0.25 m along the path (what an agent does every step)
                 pts = r.path_xy_m
