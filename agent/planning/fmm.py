@@ -23,7 +23,7 @@ import skfmm
 
 from agent.planning.cache import VersionCache
 from agent.planning.costmap import NO_INFORMATION, Costmap
-from agent.planning.grid_ops import string_pull
+from agent.planning.grid_ops import pull_known
 from agent.planning.query import MapData, Query, build_map_data, elapsed_ms, prepare
 from agent.planning.result import PlanResult, PlanStatus
 
@@ -171,7 +171,7 @@ class FMMPlanner:
             pts.append(q.goal_uv[None, :])
         uv = np.concatenate(pts, axis=0)
         if self.config.smooth:
-            uv = string_pull(md.trav, uv)
+            uv = pull_known(md.known_trav, costmap.cost, uv)
         path = uv * costmap.res_m + np.asarray(costmap.origin_xy_m)
         start_i = q.start_cell
         geo = float(field.dist_m[start_i[0] - box[0].start, start_i[1] - box[1].start])

@@ -1,7 +1,7 @@
 """Cost-aware grid baseline: 8-connected Dijkstra over cell penalties (``skimage.graph.MCP_Geometric``).
 
 A step between cells a and b costs ``length * (penalty_a + penalty_b) / 2`` with ``penalty = 1 + cost_weight *
-cost / 252`` (unknown cells count as ``unknown_cost``). Cells outside the start's 4-connected component are
+cost / 252`` (``unknown_penalty`` in unknown cells). Cells outside the start's 4-connected component are
 impassable, so the search agrees with the other planners on connectivity. The cumulative-cost field from the
 goal is cached per (map version, goal cells); a warm query is a traceback. The path is the raw cell chain
 (no smoothing), as a grid planner gives it."""
@@ -30,8 +30,8 @@ class GridConfig:
     traversable), 253 = also the inscribed zone, where a circular robot's footprint touches an obstacle."""
     cost_weight: float = 2.0
     """Penalty per unit of Nav2 cost: 1 + cost_weight * cost / 252."""
-    unknown_cost: int = 253
-    """Cost an unknown cell counts as."""
+    unknown_penalty: float = 4.0
+    """Step-length multiplier inside unknown (255) cells: entering unexplored space costs this much more."""
     cache_size: int = 8
     """Cost fields kept (one per map version and goal)."""
 
@@ -59,7 +59,7 @@ class GridPlanner:
         box = md.boxes[component - 1]
         assert box is not None
         comp = md.labels[box] == component
-        pen = cell_penalty(costmap.cost[box], self.config.cost_weight, self.config.unknown_cost)
+        pen = cell_penalty(costmap.cost[box], self.config.cost_weight, self.config.unknown_penalty)
         pen[~comp] = np.inf
         mcp = MCP_Geometric(pen, fully_connected=True)
         seeds = [(int(i - box[0].start), int(j - box[1].start)) for i, j in goal_cells]

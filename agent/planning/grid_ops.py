@@ -76,13 +76,13 @@ def label_components(trav: np.ndarray) -> np.ndarray:
     return labels.astype(np.int32, copy=False)
 
 
-def cell_penalty(cost: np.ndarray, cost_weight: float, unknown_cost: int) -> np.ndarray:
+def cell_penalty(cost: np.ndarray, cost_weight: float, unknown_penalty: float) -> np.ndarray:
     """Multiplier (>= 1) on the length of a step through a cell: ``1 + cost_weight * c / 252``.
 
-    Unknown cells (255) count as ``unknown_cost``, so paths may enter unexplored space at a high price."""
-    c = cost.astype(np.float64)
-    c[cost == NO_INFORMATION] = float(unknown_cost)
-    return 1.0 + cost_weight * np.minimum(c, 253.0) / 252.0
+    Unknown cells (255) get ``unknown_penalty``, so paths may enter unexplored space at a high price (4 matches
+    the FMM planner's default ``unknown_speed`` of 0.25)."""
+    pen = 1.0 + cost_weight * np.minimum(cost, 253).astype(np.float64) / 252.0
+    return np.where(cost == NO_INFORMATION, unknown_penalty, pen)
 
 
 def neighbour_offsets() -> list[tuple[int, int, float]]:
@@ -169,6 +169,24 @@ def string_pull(trav: np.ndarray, pts_uv: np.ndarray, max_skip: int = 64) -> np.
         keep.append(nxt)
         a = nxt
     return pts_uv[keep]
+
+
+def pull_known(trav_known: np.ndarray, cost: np.ndarray, pts_uv: np.ndarray) -> np.ndarray:
+    """:func:`string_pull` inside known space only: runs of points in unknown cells are kept as they are,
+    so straightening never shortcuts into unexplored space that the search itself avoided."""
+    i = np.floor(pts_uv[:, 1]).astype(np.int64)
+    j = np.floor(pts_uv[:, 0]).astype(np.int64)
+    unk = cost[i, j] == NO_INFORMATION
+    if not unk.any():
+        return string_pull(trav_known, pts_uv)
+    out = []
+    edges = np.flatnonzero(np.diff(unk.astype(np.int8))) + 1
+    for seg in np.split(np.arange(len(pts_uv)), edges):
+        part = pts_uv[seg]
+        if not unk[seg[0]]:
+            part = string_pull(trav_known, part)
+        out.append(part)
+    return np.concatenate(out)
 
 
 def smooth_chain(trav: np.ndarray, pts_uv: np.ndarray, stride: int) -> np.ndarray:

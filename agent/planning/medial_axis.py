@@ -52,8 +52,8 @@ class MedialAxisConfig:
     lethal_cost: int = 254
     """Known cells at or above this cost are blocked: 254 = only lethal (the default, every non-lethal cell is
     traversable), 253 = also the inscribed zone, where a circular robot's footprint touches an obstacle."""
-    unknown_cost: int = 253
-    """Cost an unknown cell counts as in the skeleton edge weights (Nav2 scale 0..253)."""
+    unknown_penalty: float = 4.0
+    """Step-length multiplier inside unknown (255) cells: entering unexplored space costs this much more."""
     cost_weight: float = 1.0
     """Edge weight = length * (1 + cost_weight * cost / 252), averaged over the edge's two cells."""
     straight_line_m: float = 2.0
@@ -111,7 +111,7 @@ def build_skeleton_graph(
     nodes = np.flatnonzero(skel)  # sorted flat indices (skeletonize never leaves the input set)
     n = len(nodes)
     ii, jj = np.divmod(nodes, w)
-    pen = cell_penalty(costmap.cost[box][ii, jj], cfg.cost_weight, cfg.unknown_cost)
+    pen = cell_penalty(costmap.cost[box][ii, jj], cfg.cost_weight, cfg.unknown_penalty)
     rows, cols, wts = [], [], []
     # neighbours by binary search in the sorted node list: work grows with the skeleton, not the crop
     for di, dj, step in neighbour_offsets():
@@ -304,7 +304,7 @@ class MedialAxisPlanner:
                 )
             chain.append(cur)
         skel_uv = sg.node_ij[np.asarray(chain)][:, ::-1] + 0.5
-        skel_uv = smooth_chain(md.trav, skel_uv, cfg.smooth_window_cells)
+        skel_uv = smooth_chain(md.known_trav, skel_uv, cfg.smooth_window_cells)
         uv = np.concatenate(
             [
                 q.start_uv[None, :] if head is None else head[:-1],

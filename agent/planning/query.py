@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from agent.planning.costmap import Costmap
+from agent.planning.costmap import NO_INFORMATION, Costmap
 from agent.planning.grid_ops import endpoint_cell, label_components
 from agent.planning.result import PlanResult, PlanStatus
 
@@ -28,12 +28,15 @@ class MapData:
     """int32 (H, W): 4-connected component id, 0 where not traversable."""
     boxes: list[tuple[slice, slice] | None]
     """``boxes[k - 1]`` is the bounding box of component k."""
+    known_trav: np.ndarray
+    """bool (H, W): traversable and known; smoothing shortcuts stay inside it so they never cut into unknown."""
 
 
 def build_map_data(costmap: Costmap, allow_unknown: bool, lethal_cost: int = 254) -> MapData:
     trav = costmap.traversable(allow_unknown, lethal_cost)
     labels = label_components(trav)
-    return MapData(trav=trav, labels=labels, boxes=ndimage.find_objects(labels))
+    known = trav & (costmap.cost != NO_INFORMATION) if allow_unknown else trav
+    return MapData(trav=trav, labels=labels, boxes=ndimage.find_objects(labels), known_trav=known)
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ import pytest
 
 import agent.planning as planning
 from agent.planning import PLANNERS, Costmap, PlanStatus, get_planner, load_map_yaml
+from agent.planning.metrics import sample_cells
 from tests.planning.helpers import assert_valid_path, components4, costmap_from_state, shared_map
 
 NAMES = ("fmm", "medial-axis", "grid")
@@ -119,3 +120,38 @@ def test_fmm_neighbour_stepping_does_not_stall_on_willow() -> None:
         assert_valid_path(cm, res.path_xy_m, s, g)
         # the extracted path is close to the geodesic (stepping + pulling never makes it much longer)
         assert res.length_m <= res.extras["geodesic_m"] * 1.05 + 0.2
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_unknown_space_is_allowed_but_expensive(name: str) -> None:
+    # an open 5 x 3 m floor; the straight way crosses 1 m of an unknown blob, a ~4 m detour stays known
+    s = np.zeros((60, 100), np.int8)
+    s[0:45, 40:60] = -1
+    cm = costmap_from_state(s)
+    start, goal = (1.0, 1.0), (4.0, 1.0)
+    res = get_planner(name).plan(cm, start, goal)
+    assert res.ok
+    assert_valid_path(cm, res.path_xy_m, start, goal)
+    if name != "medial-axis":  # the skeleton of the floor ignores the blob, so it may have no way around
+        cells = sample_cells(cm, res.path_xy_m)
+        assert (cm.cost[cells[:, 0], cells[:, 1]] != 255).all(), "expected the detour, not the unknown blob"
+    # an unknown band across the whole floor is the only way: taken by default, refused without unknown
+    s2 = np.zeros((60, 100), np.int8)
+    s2[:, 38:43] = -1
+    cm2 = costmap_from_state(s2)
+    res2 = get_planner(name).plan(cm2, start, goal)
+    assert res2.ok
+    assert_valid_path(cm2, res2.path_xy_m, start, goal)
+    res3 = get_planner(name, allow_unknown=False).plan(cm2, start, goal)
+    assert not res3.ok and res3.status is PlanStatus.OTHER_COMPONENT
+
+
+def test_block_inscribed_keeps_paths_out_of_the_inscribed_zone() -> None:
+    cm = costmap_from_state(room())
+    for name in NAMES:
+        res = get_planner(name, lethal_cost=253).plan(cm, (0.5, 0.5), (3.5, 2.5))
+        assert res.ok
+        assert_valid_path(cm, res.path_xy_m, (0.5, 0.5), (3.5, 2.5), lethal_cost=253)
+    # a start inside the inscribed zone is then a start-lethal failure
+    res = get_planner("medial-axis", lethal_cost=253).plan(cm, (0.1, 0.1), (3.5, 2.5))
+    assert res.status is PlanStatus.START_LETHAL
