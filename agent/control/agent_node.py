@@ -1,0 +1,320 @@
+"""One robot's navigation agent on the bus: serves goal / cancel / estop / snapshot, runs missions, publishes.
+
+Threads: the bus calls the query handlers on its own threads; they only read and set shared flags under one
+lock. A single control thread owns the robot, the navigator and every publish of telemetry. It ticks at
+``rate_hz`` steps per second (0: as fast as it can). The e-stop flag is checked right before each action is
+executed, so an engaged e-stop halts motion within one control tick; while it is engaged goals are refused.
+
+Mission statuses go accepted -> exploring <-> verifying -> succeeded | failed | canceled | interrupted, each
+change published as a MissionEvent (reliable). With no mission the robot idles and publishes its state at
+``idle_state_hz``.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from agent.control.navigator import NavConfig, Navigator
+from agent.control.perceive import DoublyRightPerceiver, InitiatorOnly, Perceiver
+from agent.control.sim_source import SimSource
+from agent.control.target_words import parse_target
+from agent.control.targets import ConfirmConfig
+from agent.control.telemetry import camera_msg, detections_msg, frontiers_msg, map_msg, path_msg, verdict_msgs
+from agent.perception import PerceptionStep, TargetSpec, build_doubly_right
+from agent.planning import get_planner
+from agent.policy import get_policy
+from agent.sim.frame import Action
+from transport import Bus
+from transport.mapstream import MapStreamEncoder
+from transport.messages import (
+    CancelReply,
+    EStopReply,
+    MissionEvent,
+    MissionReply,
+    RobotState,
+)
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class AgentOptions:
+    robot_id: str
+    initiator: str = "sim"
+    validator: str = "sim"
+    """``none`` runs the initiator alone (ESC's 3-detection rule)."""
+    perception_profile: str = "glip-like"
+    planner: str = "fmm"
+    policy: str = "esc"
+    rate_hz: float = 5.0
+    """Control steps per second; 0 = as fast as possible."""
+    max_steps: int = 500
+    """A mission that has not stopped after this many steps fails."""
+    camera_hz: float = 5.0
+    map_hz: float = 4.0
+    idle_state_hz: float = 2.0
+    nav: NavConfig = field(default_factory=NavConfig)
+
+
+@dataclass(slots=True)
+class _Mission:
+    mission_id: str
+    target: TargetSpec
+    text: str
+    seed: int | None
+    status: str = "accepted"
+    steps: int = 0
+
+
+class AgentNode:
+    """Runs on a ``Bus`` with a ``SimSource``; ``start()`` then ``close()``."""
+
+    def __init__(self, bus: Bus, source: SimSource, options: AgentOptions):
+        self.bus = bus
+        self.source = source
+        self.opts = options
+        self.rid = options.robot_id
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._estop = False
+        self._pending: _Mission | None = None
+        self._active: _Mission | None = None
+        self._cancel: str | None = None
+        self._mode = "idle"
+        self.perceiver = self._build_perceiver(options)
+        rule = "consistent" if options.validator == "none" else "validator"
+        self.nav = Navigator(
+            get_policy(options.policy), get_planner(options.planner), ConfirmConfig(rule=rule), options.nav
+        )
+        self.encoder = MapStreamEncoder()
+        self._last_pub: dict[str, float] = {}
+        self._thread = threading.Thread(target=self._run, name=f"agent-{self.rid}", daemon=True)
+        self._handles: list[Any] = []
+        self.ticks = 0
+
+    @staticmethod
+    def _build_perceiver(o: AgentOptions) -> Perceiver:
+        if o.validator == "none":
+            return InitiatorOnly(
+                build_doubly_right(o.initiator, "none", profile=o.perception_profile).initiator
+            )
+        return DoublyRightPerceiver(
+            build_doubly_right(o.initiator, o.validator, profile=o.perception_profile)
+        )
+
+    # -- lifecycle ------------------------------------------------------------------------------------------
+    def start(self) -> None:
+        self._handles = [
+            self.bus.serve(self.rid, "goal", self.on_goal),
+            self.bus.serve(self.rid, "cancel", self.on_cancel),
+            self.bus.serve(self.rid, "estop", self.on_estop),
+            self.bus.serve(self.rid, "snapshot"),
+            self.bus.declare_alive(self.rid),
+        ]
+        self._publish_state(self.source.observe())
+        self._thread.start()
+        log.info("agent %s up (apartment %d)", self.rid, self.source.seed)
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        """Stop the control thread, end a running mission as interrupted, drop the token and queryables."""
+        self._stop.set()
+        self._wake.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout_s)
+        for h in reversed(self._handles):
+            h.close()
+        self._handles = []
+
+    # -- queries (bus threads) ------------------------------------------------------------------------------
+    def on_goal(self, req: Any) -> MissionReply:
+        with self._lock:
+            if self._estop:
+                return MissionReply(
+                    accepted=False, code="estopped", reason="e-stop engaged: release it first"
+                )
+            busy = self._active or self._pending
+            if busy is not None:
+                return MissionReply(
+                    accepted=False, code="busy", reason=f"busy with mission {busy.mission_id} ({busy.text!r})"
+                )
+            parsed = parse_target(req.target, self.source.categories, req.description)
+            if not parsed.ok:
+                return MissionReply(accepted=False, code="invalid", reason=parsed.reason)
+            self._pending = _Mission(req.mission_id, TargetSpec(parsed.category, parsed.description), req.target,
+                                     req.seed)  # fmt: skip
+        self._wake.set()
+        return MissionReply(accepted=True, code="ok", mission_id=req.mission_id)
+
+    def on_cancel(self, req: Any) -> CancelReply:
+        with self._lock:
+            m = self._active or self._pending
+            if m is None:
+                return CancelReply(canceled=False, reason="no mission is running")
+            if req.mission_id and req.mission_id != m.mission_id:
+                return CancelReply(canceled=False, reason=f"mission {req.mission_id} is not running")
+            self._cancel = m.mission_id
+        self._wake.set()
+        return CancelReply(canceled=True, mission_id=m.mission_id)
+
+    def on_estop(self, req: Any) -> EStopReply:
+        with self._lock:
+            self._estop = bool(req.engage)
+        self._wake.set()
+        log.warning("e-stop %s", "ENGAGED" if req.engage else "released")
+        return EStopReply(estop=bool(req.engage))
+
+    @property
+    def estop(self) -> bool:
+        with self._lock:
+            return self._estop
+
+    # -- control thread -------------------------------------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                with self._lock:
+                    start = self._pending if self._active is None else None
+                    if start is not None:
+                        self._active, self._pending = start, None
+                if start is not None:
+                    self._begin(start)
+                if self._active is not None:
+                    t0 = time.monotonic()
+                    self._tick(self._active)
+                    if self.opts.rate_hz > 0:
+                        self._stop.wait(max(0.0, 1.0 / self.opts.rate_hz - (time.monotonic() - t0)))
+                else:
+                    self._mode = (
+                        "estopped" if self.estop else self._mode if self._mode == "stopped" else "idle"
+                    )
+                    self._publish_state(self.source.observe())
+                    self._wake.wait(1.0 / self.opts.idle_state_hz)
+                    self._wake.clear()
+        except Exception:
+            log.exception("control loop failed")
+            m = self._active
+            if m is not None:
+                self._end(m, "interrupted", "agent error (see the agent's log)")
+        finally:
+            m = self._active
+            if m is not None:
+                self._end(m, "interrupted", "agent shut down")
+
+    def _event(
+        self, m: _Mission, event: str, status: str, detail: str = "", data: dict | None = None
+    ) -> None:
+        m.status = status
+        self.bus.publish(
+            self.rid,
+            MissionEvent(
+                mission_id=m.mission_id, event=event, status=status, target=m.target.category,
+                description=m.target.description or "", detail=detail[:2000], step=m.steps, data=data,
+            ),
+        )  # fmt: skip
+
+    def _begin(self, m: _Mission) -> None:
+        if m.seed is not None and m.seed != self.source.seed:
+            self.source.load(m.seed)
+        frame = self.source.observe()
+        self.perceiver.reset(m.seed if m.seed is not None else self.source.seed)
+        self.nav.reset(m.target, frame)
+        self.encoder.request_keyframe()
+        self._mode = "lookaround"
+        self._event(m, "accepted", "accepted", f"searching for {m.target.question_phrase()}",
+                    {"category": m.target.category, "apartment": self.source.seed})  # fmt: skip
+        self._event(m, "exploring", "exploring", "initial look-around")
+
+    def _end(self, m: _Mission, status: str, detail: str) -> None:
+        self._event(m, status, status, detail, {"steps": m.steps, "plans": self.nav.cost_plans})
+        with self._lock:
+            self._active = None
+            self._cancel = None
+        self._mode = "estopped" if self.estop else "stopped"
+        self._publish_state(self.source.observe())
+
+    def _tick(self, m: _Mission) -> None:
+        with self._lock:
+            cancel = self._cancel == m.mission_id
+            estop = self._estop
+        if cancel:
+            self._end(m, "canceled", "canceled by an operator")
+            return
+        if estop:
+            self._end(m, "interrupted", "e-stop engaged")
+            return
+        frame = self.source.observe()
+        percep = self.perceiver.process(frame, self.nav.prompts())
+        action = self.nav.step(frame, percep)
+        m.steps += 1
+        self.ticks += 1
+        self._publish_step(m, frame, percep)
+        if self.nav.status in ("exploring", "verifying") and m.status != self.nav.status:
+            self._event(m, self.nav.status, self.nav.status, self.nav.info.reason or self._goal_text())
+        if action is Action.STOP:
+            ok = self.nav.status == "succeeded"
+            self._end(m, "succeeded" if ok else "failed", self.nav.info.reason)
+            return
+        if m.steps >= self.opts.max_steps:
+            self._end(m, "failed", f"no target confirmed within {self.opts.max_steps} steps")
+            return
+        if self.estop:  # engaged while this step was being decided: do not move
+            self._end(m, "interrupted", "e-stop engaged")
+            return
+        self.source.step(action)
+
+    def _goal_text(self) -> str:
+        g = self.nav.goal
+        return f"heading to {g.kind} at ({g.xy_m[0]:.2f}, {g.xy_m[1]:.2f})" if g is not None else ""
+
+    # -- telemetry ------------------------------------------------------------------------------------------
+    def _due(self, what: str, hz: float) -> bool:
+        now = time.monotonic()
+        if hz <= 0 or now - self._last_pub.get(what, -1e9) >= 1.0 / hz:
+            self._last_pub[what] = now
+            return True
+        return False
+
+    def _publish_state(self, frame: Any) -> None:
+        m = self._active
+        p = frame.pose
+        self.bus.publish(
+            self.rid,
+            RobotState(
+                x_m=p.x_m, y_m=p.y_m, yaw_rad=p.yaw_rad, mode=self._mode, estop=self.estop,
+                mission_id=m.mission_id if m else None, mission_status=m.status if m else None,
+                step=m.steps if m else 0, status_text=(self._goal_text() if m else "idle")[:2000],
+            ),
+        )  # fmt: skip
+
+    def _publish_step(self, m: _Mission, frame: Any, percep: PerceptionStep) -> None:
+        nav = self.nav
+        g = nav.goal
+        if nav.status == "verifying":
+            self._mode = "verifying"
+        elif g is not None and g.kind != "frontier":
+            self._mode = "approaching"
+        elif g is None and nav.steps <= 13:
+            self._mode = "lookaround"
+        else:
+            self._mode = "exploring"
+        self._publish_state(frame)
+        mid = m.mission_id
+        if self._due("map", self.opts.map_hz):
+            upd = map_msg(self.encoder, nav, mid)
+            if upd is not None:
+                self.bus.publish(self.rid, upd)
+        if nav.info.replanned or self._due("path", 1.0):
+            self.bus.publish(self.rid, path_msg(nav, mid))
+        if self._due("frontiers", 2.0):
+            self.bus.publish(self.rid, frontiers_msg(nav, mid))
+        if percep.detections:
+            self.bus.publish(self.rid, detections_msg(frame, percep, nav, mid))
+        for v in verdict_msgs(frame, percep, mid):
+            self.bus.publish(self.rid, v)
+        if self._due("camera", self.opts.camera_hz):
+            self.bus.publish(self.rid, camera_msg(frame, mid))

@@ -1,0 +1,134 @@
+"""``drnav agent``: run one robot's navigation agent on the bus.
+
+drnav agent --robot ID --sim [--seed S] [--initiator sim] [--validator sim|none] [--planner fmm]
+            [--perception-profile P] [--rate X] [--max-steps N] [--connect tcp/127.0.0.1:7447]
+            [--listen tcp/127.0.0.1:0] [--zenoh-config FILE] [--world-priors default|shuffled]
+
+SIGTERM or SIGINT shut it down cleanly: a running mission ends as interrupted, the liveliness token is
+dropped and the Zenoh session closed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import signal
+import sys
+import threading
+
+from agent.control.agent_node import AgentNode, AgentOptions
+
+log = logging.getLogger("drnav.agent")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--robot", required=True, help="robot id ([a-z0-9][a-z0-9_-]{0,31})")
+    parser.add_argument(
+        "--sim", action="store_true", help="drive the built-in simulator (the only source yet)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="apartment seed of the simulated robot (default 0)"
+    )
+    parser.add_argument("--world-priors", choices=["default", "shuffled"], default="default")
+    parser.add_argument(
+        "--initiator", default="sim", help="initiator backend (sim, oracle, grounding-dino, owlv2)"
+    )
+    parser.add_argument(
+        "--validator", default="sim", help="validator backend (sim, instructblip, blip2, none)"
+    )
+    parser.add_argument("--perception-profile", default="glip-like", help="sim perception preset")
+    parser.add_argument("--planner", default="fmm", help="planner (fmm, medial-axis, grid)")
+    parser.add_argument("--policy", default="esc", help="frontier policy (esc, nearest)")
+    parser.add_argument(
+        "--rate", type=float, default=5.0, help="control steps per second; 0 = as fast as it can"
+    )
+    parser.add_argument(
+        "--max-steps", type=int, default=500, help="steps before a mission fails (default 500)"
+    )
+    parser.add_argument(
+        "--connect", action="append", default=None, metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to (default tcp/127.0.0.1:7447; repeatable)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--listen", action="append", default=None, metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on (default tcp/127.0.0.1:0, a free loopback port)",
+    )  # fmt: skip
+    parser.add_argument("--zenoh-config", help="Zenoh JSON5 config file (routers, TLS, access control)")
+    parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+
+
+def _fail(msg: str) -> int:
+    sys.stderr.write(f"drnav agent: error: {msg}\n")
+    return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    from transport import Bus, BusConfig, keys
+
+    if not args.sim:
+        return _fail("no robot source given: pass --sim (a ROS 2 source is not available yet)")
+    try:
+        keys.validate_robot_id(args.robot)
+    except ValueError as e:
+        return _fail(str(e))
+    if not (math.isfinite(args.rate) and args.rate >= 0):
+        return _fail(f"--rate must be a non-negative number, got {args.rate}")
+    if args.max_steps < 1:
+        return _fail(f"--max-steps must be at least 1, got {args.max_steps}")
+    if args.seed < 0:
+        return _fail(f"--seed must be non-negative, got {args.seed}")
+    from agent.perception import PROFILES, initiator_names, validator_names
+    from agent.planning import PLANNERS
+    from agent.policy import available_policies
+
+    checks = [
+        ("--initiator", args.initiator, initiator_names()),
+        ("--validator", args.validator, validator_names()),
+        ("--perception-profile", args.perception_profile, list(PROFILES)),
+        ("--planner", args.planner, list(PLANNERS)),
+        ("--policy", args.policy, available_policies()),
+    ]
+    for flag, value, names in checks:
+        if value not in names:
+            return _fail(f"unknown {flag} {value!r} (choose from {', '.join(sorted(names))})")
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+
+    from agent.control.sim_source import SimSource
+
+    cfg = BusConfig(
+        connect=args.connect or ["tcp/127.0.0.1:7447"],
+        listen=args.listen or ["tcp/127.0.0.1:0"],
+        config_file=args.zenoh_config,
+    )
+    try:
+        bus = Bus(cfg)
+    except ValueError as e:
+        return _fail(f"cannot open the Zenoh session: {e}")
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        log.info("signal %d: shutting down", signum)
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    node = None
+    try:
+        source = SimSource(args.seed, world_priors=args.world_priors)
+        opts = AgentOptions(
+            robot_id=args.robot, initiator=args.initiator, validator=args.validator,
+            perception_profile=args.perception_profile, planner=args.planner, policy=args.policy,
+            rate_hz=args.rate, max_steps=args.max_steps,
+        )  # fmt: skip
+        node = AgentNode(bus, source, opts)
+        node.start()
+        print(f"drnav agent {args.robot}: up (apartment {args.seed}); Ctrl-C to stop", flush=True)
+        while not stop.wait(0.2):
+            pass
+    finally:
+        if node is not None:
+            node.close()
+        bus.close()
+        log.info("agent %s: bus closed", args.robot)
+    return 0
