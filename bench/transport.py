@@ -55,7 +55,7 @@ def child(port: int) -> int:
 
         def on_map(rid: str, msg: messages.WireMessage) -> None:
             assert isinstance(msg, messages.MapUpdate)
-            t0 = time.perf_counter()
+            t0 = time.perf_counter()  # CLOCK_MONOTONIC: comparable across processes on one machine
             res = dec.apply(msg)
             apply_ms = (time.perf_counter() - t0) * 1e3
             crc = zlib.crc32(dec.cells.tobytes()) if dec.cells is not None else 0
@@ -63,6 +63,7 @@ def child(port: int) -> int:
             peer_ms = (time.perf_counter() - t0) * 1e3  # apply + the checksum, both outside the transport
             data = {"seq": msg.seq, "apply_ms": apply_ms, "peer_ms": peer_ms, "exact": not res.needs_keyframe}
             data["crc"] = crc
+            data["t_recv"] = t0
             bus.publish(
                 B, messages.MissionEvent(mission_id="bench", event="map-ack", status="exploring", data=data)
             )
@@ -181,6 +182,7 @@ def send_map(bus: Bus, echo: Echo, upd: messages.MapUpdate) -> tuple[float, dict
     while True:
         t1, ack = echo.acks.get(timeout=30.0)
         if ack.data["seq"] == upd.seq:
+            ack.data["one_way_ms"] = (ack.data["t_recv"] - t0) * 1e3
             return (t1 - t0) * 1e3, ack.data
 
 
@@ -203,7 +205,7 @@ def bench_map(bus: Bus, echo: Echo, n: int, reps: int) -> dict:
     labels = ["Kitchen", "LivingRoom", "Bedroom", "Bathroom", "Office", "DiningRoom", "Hallway"]
     out: dict = {"grid": f"{n}x{n}"}
     for kind in ("keyframe", "delta"):
-        enc_ms, e2e_ms, apply_ms, peer_ms, sizes, frames = [], [], [], [], [], []
+        enc_ms, e2e_ms, apply_ms, peer_ms, one_way, sizes, frames = [], [], [], [], [], [], []
         for _ in range(reps):
             if kind == "delta":  # a sensor sweep: a 3 m disc around a random point becomes explored
                 ci, cj = rng.integers(70, n - 70, 2)
@@ -227,6 +229,7 @@ def bench_map(bus: Bus, echo: Echo, n: int, reps: int) -> dict:
             e2e_ms.append(lat + enc_ms[-1])
             apply_ms.append(ack["apply_ms"])
             peer_ms.append(ack["peer_ms"])
+            one_way.append(ack["one_way_ms"])
         raw_ms = raw_roundtrip_ms(bus, echo, frames[len(frames) // 2], reps)
         transfer = float(np.median(np.array(e2e_ms) - np.array(enc_ms) - np.array(peer_ms)))
         out[kind] = {
@@ -236,6 +239,7 @@ def bench_map(bus: Bus, echo: Echo, n: int, reps: int) -> dict:
             "peer_apply_ms": float(np.median(apply_ms)),
             "e2e_ms": float(np.median(e2e_ms)),
             "transfer_ms": transfer,
+            "one_way_ms": float(np.median(one_way)),
             "raw_same_bytes_ms": raw_ms,
         }
     out["raw_grid_bytes"] = 2 * n * n
@@ -323,7 +327,7 @@ def main() -> int:
     args = ap.parse_args()
     if args.child is not None:
         return child(args.child)
-    n_state, n_req, reps, steps = (300, 100, 3, 150) if args.quick else (2000, 500, 7, 600)
+    n_state, n_req, reps, steps = (300, 100, 3, 150) if args.quick else (2000, 500, 15, 600)
     port = free_port()
     with Bus(BusConfig.server(port)) as bus:
         proc = subprocess.Popen(
@@ -367,16 +371,17 @@ def report(r: dict) -> None:
     a, b = s["drnav_rtt_us"]["p50"] / 2, s["raw_rtt_us"]["p50"] / 2
     print(f"| RobotState one way p50 (RTT/2), {s['bytes']} B | {a:.0f} µs | {b:.0f} µs | {a / b:.2f}× |")
     print(
-        "\n| map update | bytes | tiles | encode | peer decode+apply | end to end | transfer | raw same bytes |"
+        "\n| map update | bytes | tiles | encode | publish to peer callback | peer decode+apply "
+        "| end to end, acked | bus part of it | raw zenoh RTT, same bytes |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for m in r["map"]:
         for kind in ("keyframe", "delta"):
             d = m[kind]
             print(
                 f"| {m['grid']} {kind} | {d['bytes']:,} | {d['tiles']} | {d['encode_ms']:.1f} ms | "
-                f"{d['peer_apply_ms']:.1f} ms | {d['e2e_ms']:.1f} ms | {d['transfer_ms']:.2f} ms | "
-                f"{d['raw_same_bytes_ms']:.2f} ms |"
+                f"{d['one_way_ms']:.2f} ms | {d['peer_apply_ms']:.1f} ms | {d['e2e_ms']:.1f} ms | "
+                f"{d['transfer_ms']:.2f} ms | {d['raw_same_bytes_ms']:.2f} ms |"
             )
     e = r["exploration"]
     print(

@@ -2,15 +2,15 @@
 
 A frame is::
 
-    b"DRN1" | u8 schema_len | schema (ASCII) | u32 header_len (big-endian) | header: UTF-8 JSON | blob 0 | ...
+    b"DRN1" | u8 schema_len | schema (ASCII) | u32 header_len | header (UTF-8 JSON)
+            | u32 blob_count | blob_count x u32 blob_len | blob 0 | blob 1 | ...      (integers big-endian)
 
-The schema string (``drnav.RobotState/1``) sits in the envelope too, so a receiver picks the message type before
-parsing anything, and messages without binary fields are parsed and validated in one pass by pydantic's Rust
-core. The header is the message's JSON with the wire field names (``schema``, not ``schema_``). For a message
-with ``bytes`` fields, each of them is ``null`` in the header and listed in the reserved top-level entry
-``"$blobs"`` as ``[path, length]`` (``path`` the list of keys and indices leading to the field); the blobs
-follow in that order. Binary data is never base64-encoded. The map stream's tile encoder and decoder live in
-``transport.mapstream`` and are re-exported here (``codec.MapStreamEncoder``, ``codec.MapStreamDecoder``).
+The schema string (``drnav.RobotState/1``) sits in the envelope, so a receiver picks the message type before
+parsing anything; the header is then parsed and validated in one pass by pydantic's Rust core. The header is
+the message's JSON with the wire field names (``schema``, not ``schema_``); each ``bytes`` field (``Blob``) is
+``{"$blob": i}`` there and its bytes travel raw as blob i. Nothing is base64-encoded. Every blob must be used
+exactly once. The map stream's tile encoder and decoder live in ``transport.mapstream`` and are re-exported
+here (``codec.MapStreamEncoder``, ``codec.MapStreamDecoder``).
 
 ``decode`` raises ``DecodeError`` (a ``ValueError``) with a ``reason`` of ``oversized``, ``not_frame``,
 ``bad_json``, ``unknown_schema`` or ``invalid``; the bus counts those per reason and key.
@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import struct
-from functools import cache
+from collections.abc import Sequence
 from typing import Any, Literal
 
 import cv2
@@ -28,7 +28,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from transport.mapstream import MapApplyResult, MapStreamDecoder, MapStreamEncoder, decode_tile, encode_tile
-from transport.messages import REGISTRY, WireMessage
+from transport.messages import BLOBS, BLOBS_USED, REGISTRY, WireMessage
 
 MAGIC = b"DRN1"
 """First four bytes of every drnav frame (format version 1)."""
@@ -37,7 +37,6 @@ DEFAULT_MAX_BYTES = 64 * 1024 * 1024
 """Largest frame ``decode`` accepts by default, bytes."""
 
 _LEN = struct.Struct(">I")
-_MAX_HEADER_BYTES = 32 * 1024 * 1024
 
 DecodeReason = Literal["oversized", "not_frame", "bad_json", "unknown_schema", "invalid"]
 
@@ -53,39 +52,15 @@ class DecodeError(ValueError):
 # ------------------------------------------------------------------ framing
 
 
-@cache
-def _has_blobs(cls: type[WireMessage]) -> bool:
-    """Whether a message type can carry ``bytes`` anywhere (those take the slower, blob-aware path)."""
-    return '"binary"' in json.dumps(cls.model_json_schema())
-
-
-def _strip_blobs(obj: Any, path: list[str | int], blobs: list[tuple[list[str | int], bytes]]) -> Any:
-    if isinstance(obj, bytes | bytearray | memoryview):
-        blobs.append((list(path), bytes(obj)))
-        return None
-    if isinstance(obj, dict):
-        out = {}
-        for k, v in obj.items():
-            path.append(k)
-            out[k] = _strip_blobs(v, path, blobs)
-            path.pop()
-        return out
-    if isinstance(obj, list | tuple):
-        out_list = []
-        for i, v in enumerate(obj):
-            path.append(i)
-            out_list.append(_strip_blobs(v, path, blobs))
-            path.pop()
-        return out_list
-    return obj
-
-
-def pack_frame(schema: str, header: bytes, blobs: list[bytes] | tuple[bytes, ...] = ()) -> bytes:
+def pack_frame(schema: str, header: bytes, blobs: Sequence[bytes] = ()) -> bytes:
     """Assemble a frame from its parts (``encode`` does this; tests use it to build bad frames)."""
     tag = schema.encode("ascii")
     if len(tag) > 255:
         raise ValueError("schema string longer than 255 bytes")
-    return b"".join([MAGIC, bytes([len(tag)]), tag, _LEN.pack(len(header)), header, *blobs])
+    sizes = b"".join(_LEN.pack(len(b)) for b in blobs)
+    return b"".join(
+        [MAGIC, bytes([len(tag)]), tag, _LEN.pack(len(header)), header, _LEN.pack(len(blobs)), sizes, *blobs]
+    )
 
 
 def encode(msg: WireMessage) -> bytes:
@@ -93,58 +68,44 @@ def encode(msg: WireMessage) -> bytes:
     cls = type(msg)
     if not isinstance(msg, WireMessage) or not cls.SCHEMA:
         raise TypeError(f"expected a drnav wire message, got {cls.__name__}")
-    if not _has_blobs(cls):
-        return pack_frame(cls.SCHEMA, msg.model_dump_json(by_alias=True).encode("utf-8"))
-    blobs: list[tuple[list[str | int], bytes]] = []
-    header = _strip_blobs(msg.model_dump(mode="python", by_alias=True), [], blobs)
-    if blobs:
-        header["$blobs"] = [[p, len(b)] for p, b in blobs]
-    head = json.dumps(header, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
-    return pack_frame(cls.SCHEMA, head, [b for _, b in blobs])
+    blobs: list[bytes] = []
+    head = msg.model_dump_json(by_alias=True, context={BLOBS: blobs}).encode("utf-8")
+    return pack_frame(cls.SCHEMA, head, blobs)
 
 
-def _set_path(obj: Any, path: list[Any], value: bytes) -> None:
-    if not isinstance(path, list) or not path:
-        raise DecodeError("invalid", "blob path must be a non-empty list")
-    node = obj
-    for step in path[:-1]:
-        node = _child(node, step)
-    last = path[-1]
-    if isinstance(node, dict) and isinstance(last, str) and node.get(last, 0) is None:
-        node[last] = value
-    elif isinstance(node, list) and type(last) is int and 0 <= last < len(node) and node[last] is None:
-        node[last] = value
-    else:
-        raise DecodeError("invalid", f"blob path {path!r} does not point at a null field")
-
-
-def _child(node: Any, step: Any) -> Any:
-    if isinstance(node, dict) and isinstance(step, str) and step in node:
-        return node[step]
-    if isinstance(node, list) and type(step) is int and 0 <= step < len(node):
-        return node[step]
-    raise DecodeError("invalid", f"blob path step {step!r} not found")
-
-
-def split_frame(payload: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[str, bytes, int]:
-    """Check a frame's envelope; returns (schema, header JSON bytes, offset of the first blob)."""
+def split_frame(payload: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[str, bytes, list[bytes]]:
+    """Check a frame's envelope; returns (schema, header JSON bytes, blobs)."""
     n = len(payload)
     if n > max_bytes:
         raise DecodeError("oversized", f"payload of {n} bytes exceeds the limit of {max_bytes}")
-    if n < 9 or payload[:4] != MAGIC:
+    if n < 13 or payload[:4] != MAGIC:
         raise DecodeError("not_frame", f"payload of {n} bytes does not start with a {MAGIC!r} envelope")
-    tag_end = 5 + payload[4]
-    if tag_end + 4 > n:
+    pos = 5 + payload[4]
+    if pos + 4 > n:
         raise DecodeError("not_frame", f"schema tag runs past the payload ({n} bytes)")
     try:
-        schema = payload[5:tag_end].decode("ascii")
+        schema = payload[5:pos].decode("ascii")
     except UnicodeDecodeError:
         raise DecodeError("not_frame", "schema tag is not ASCII") from None
-    (head_len,) = _LEN.unpack_from(payload, tag_end)
-    end = tag_end + 4 + head_len
-    if head_len > _MAX_HEADER_BYTES or end > n:
+    (head_len,) = _LEN.unpack_from(payload, pos)
+    head_start = pos + 4
+    pos = head_start + head_len
+    if pos + 4 > n:
         raise DecodeError("not_frame", f"header length {head_len} exceeds the payload ({n} bytes)")
-    return schema, payload[tag_end + 4 : end], end
+    head = payload[head_start:pos]
+    (count,) = _LEN.unpack_from(payload, pos)
+    pos += 4
+    if count > (n - pos) // 4:
+        raise DecodeError("not_frame", f"blob count {count} exceeds the payload ({n} bytes)")
+    sizes = struct.unpack_from(f">{count}I", payload, pos)
+    pos += 4 * count
+    if pos + sum(sizes) != n:
+        raise DecodeError("not_frame", f"blob sizes add up to {sum(sizes)}, but {n - pos} bytes follow")
+    blobs = []
+    for size in sizes:
+        blobs.append(payload[pos : pos + size])
+        pos += size
+    return schema, head, blobs
 
 
 def parse_header(payload: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> dict[str, Any]:
@@ -171,37 +132,21 @@ def _invalid(cls: type[WireMessage], e: ValidationError) -> DecodeError:
 
 def decode(payload: bytes | bytearray | memoryview, *, max_bytes: int = DEFAULT_MAX_BYTES) -> WireMessage:
     """Parse and validate one frame into its message; ``DecodeError`` for anything that is not one."""
-    data = bytes(payload)
-    schema, head, offset = split_frame(data, max_bytes=max_bytes)
+    schema, head, blobs = split_frame(bytes(payload), max_bytes=max_bytes)
     spec = REGISTRY.get(schema)
     if spec is None:
         raise DecodeError("unknown_schema", f"unknown message schema {schema!r}")
-    cls = spec.cls
-    if not _has_blobs(cls):
-        if offset != len(data):
-            raise DecodeError("invalid", f"{len(data) - offset} trailing bytes after the header")
-        try:
-            return cls.model_validate_json(head, strict=True)
-        except ValidationError as e:
-            raise _invalid(cls, e) from None
-    header = parse_header(data, max_bytes=max_bytes)
-    table = header.pop("$blobs", [])
-    if not isinstance(table, list):
-        raise DecodeError("invalid", "'$blobs' must be a list")
-    for entry in table:
-        if not (isinstance(entry, list) and len(entry) == 2 and type(entry[1]) is int and entry[1] >= 0):
-            raise DecodeError("invalid", f"bad '$blobs' entry {entry!r}")
-        size = entry[1]
-        if offset + size > len(data):
-            raise DecodeError("invalid", "blob table runs past the end of the payload")
-        _set_path(header, entry[0], data[offset : offset + size])
-        offset += size
-    if offset != len(data):
-        raise DecodeError("invalid", f"{len(data) - offset} trailing bytes after the last blob")
+    ctx: dict[str, Any] = {BLOBS: blobs, BLOBS_USED: []}
     try:
-        return cls.model_validate(header, strict=True)
+        msg = spec.cls.model_validate_json(head, strict=True, context=ctx)
     except ValidationError as e:
-        raise _invalid(cls, e) from None
+        raise _invalid(spec.cls, e) from None
+    used = ctx[BLOBS_USED]
+    if len(used) != len(blobs) or len(set(used)) != len(blobs):
+        raise DecodeError(
+            "invalid", f"{len(blobs)} blobs sent, {len(set(used))} used ({len(used)} references)"
+        )
+    return msg
 
 
 def to_display(msg: WireMessage) -> dict[str, Any]:

@@ -12,8 +12,9 @@ Each message is a strict pydantic model (unknown fields are rejected) with a com
 Frames and units follow REP-103/105: map frame x forward, y left, z up, metres, radians, yaw counter-clockwise
 from +x. Grid cell ``[i, j]`` (row i, column j) has its centre at ``(x0 + (j + 0.5)·res, y0 + (i + 0.5)·res)``.
 
-``bytes`` fields (JPEG frames, PNG map tiles) never travel as base64: the codec (``transport.codec``) sends them
-as raw binary after the JSON header. In the JSON Schema they show as ``{"type": "string", "format": "binary"}``.
+``bytes`` fields (``Blob``: JPEG frames, PNG map tiles) never travel as base64: the codec (``transport.codec``)
+sends them as raw binary after the JSON header, where they appear as ``{"$blob": index}``. In the JSON Schema
+they show as ``{"type": "string", "format": "binary"}``.
 
 Topics (``drnav/<robot_id>/<topic>``): ``state`` RobotState, ``map`` MapUpdate, ``frontiers`` Frontiers,
 ``detections`` Detections, ``verdicts`` Verdicts, ``path`` Path, ``camera`` CameraFrame, ``events``
@@ -23,12 +24,22 @@ MissionEvent. Queryables: ``goal`` MissionRequest -> MissionReply, ``cancel`` Ca
 
 from __future__ import annotations
 
+import base64
 import time
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, JsonValue
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    JsonValue,
+    PlainSerializer,
+    SerializationInfo,
+    ValidationInfo,
+)
 
 ROBOT_ID_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,31}$"
 """Valid robot ids (DESIGN.md): lower-case letters, digits, ``_`` and ``-``; 1–32 characters."""
@@ -43,6 +54,34 @@ MAX_GRID_CELLS = 8192
 MAX_TILES = 2 * (MAX_GRID_CELLS // 16) ** 2
 MAX_JPEG_BYTES = 16 * 1024 * 1024
 MAX_TILE_BYTES = 1024 * 1024
+
+BLOBS = "drnav_blobs"
+"""Key of the (de)serialisation context holding a frame's binary blobs (used by ``transport.codec``)."""
+BLOBS_USED = "drnav_blobs_used"
+"""Key of the validation context that records which blobs were consumed."""
+
+
+def _serialize_blob(value: bytes, info: SerializationInfo) -> Any:
+    ctx = info.context
+    if isinstance(ctx, dict) and isinstance(ctx.get(BLOBS), list):
+        ctx[BLOBS].append(bytes(value))
+        return {"$blob": len(ctx[BLOBS]) - 1}
+    return base64.b64encode(value).decode("ascii")  # plain JSON dumps outside the wire codec
+
+
+def _resolve_blob(value: Any, info: ValidationInfo) -> Any:
+    ctx = info.context
+    if isinstance(value, dict) and isinstance(ctx, dict) and isinstance(ctx.get(BLOBS), list):
+        index = value.get("$blob")
+        blobs = ctx[BLOBS]
+        if len(value) == 1 and type(index) is int and 0 <= index < len(blobs):
+            ctx.setdefault(BLOBS_USED, []).append(index)
+            return blobs[index]
+    return value
+
+
+Blob = Annotated[bytes, BeforeValidator(_resolve_blob), PlainSerializer(_serialize_blob, when_used="json")]
+"""Binary data: raw bytes after the JSON header on the wire (``{"$blob": i}`` in the header)."""
 
 Text = Annotated[str, Field(max_length=MAX_TEXT)]
 Label = Annotated[str, Field(max_length=MAX_LABEL)]
@@ -153,7 +192,7 @@ class MapTile(BaseModel):
         ge=0, le=MAX_GRID_CELLS, description="Tile row: the tile covers rows ti·tile_size onward."
     )
     tj: int = Field(ge=0, le=MAX_GRID_CELLS, description="Tile column: covers columns tj·tile_size onward.")
-    png: bytes = Field(max_length=MAX_TILE_BYTES, description="Grayscale 8-bit PNG of the tile's cells.")
+    png: Blob = Field(max_length=MAX_TILE_BYTES, description="Grayscale 8-bit PNG of the tile's cells.")
 
 
 class MapUpdate(WireMessage):
@@ -253,7 +292,7 @@ class Verdicts(WireMessage):
     question: Text = Field(default="", description="Question put to the validator.")
     answer: Text = Field(default="", description="Validator's answer text.")
     reason: Text = Field(default="", description="Why the Doubly Right logic decided as it did.")
-    crop_jpeg: bytes | None = Field(
+    crop_jpeg: Blob | None = Field(
         default=None, max_length=MAX_JPEG_BYTES, description="JPEG of what the validator was shown, if kept."
     )
 
@@ -277,7 +316,7 @@ class CameraFrame(WireMessage):
     SCHEMA: ClassVar[str] = "drnav.CameraFrame/1"
     schema_: Literal["drnav.CameraFrame/1"] = _header("CameraFrame")
     frame_id: int = Field(default=0, ge=0, description="Frame counter; detections and verdicts refer to it.")
-    jpeg: bytes = Field(max_length=MAX_JPEG_BYTES, description="JPEG-encoded RGB image.")
+    jpeg: Blob = Field(max_length=MAX_JPEG_BYTES, description="JPEG-encoded RGB image.")
     width: int = Field(ge=1, le=16384, description="Image width, pixels.")
     height: int = Field(ge=1, le=16384, description="Image height, pixels.")
     fx: float = Field(gt=0, description="Focal length along x, pixels.")

@@ -19,12 +19,13 @@ def _bad_payloads(topic: str, rng: random.Random) -> list[tuple[str, bytes]]:
     good = next(m for m in sample_messages() if type(m) is messages.TOPICS[topic])
     frame = codec.encode(good)
     header = codec.parse_header(frame)
-    _, _, offset = codec.split_frame(frame)
+    _, head, blobs = codec.split_frame(frame)
+    head_end = 5 + len(good.SCHEMA) + 4 + len(head)
     other_topic = "path" if topic != "path" else "state"
     wrong_type = codec.encode(next(m for m in sample_messages() if type(m) is messages.TOPICS[other_topic]))
 
-    def reframe(h: dict, schema: str = good.SCHEMA, blobs: bytes = frame[offset:]) -> bytes:
-        return codec.pack_frame(schema, json.dumps(h).encode(), [blobs])
+    def reframe(h: dict, schema: str = good.SCHEMA) -> bytes:
+        return codec.pack_frame(schema, json.dumps(h).encode(), blobs)
 
     required = [n for n, f in type(good).model_fields.items() if f.is_required()]
     missing = dict(header)
@@ -36,7 +37,7 @@ def _bad_payloads(topic: str, rng: random.Random) -> list[tuple[str, bytes]]:
         ("not_frame", bytes(rng.getrandbits(8) for _ in range(rng.randint(0, 64)))),
         ("not_frame", b'{"schema": "' + good.SCHEMA.encode() + b'"}'),  # bare JSON, no frame
         ("bad_json", codec.pack_frame(good.SCHEMA, b"{trunc")),
-        ("not_frame", frame[: offset - 3]),  # truncated inside the header
+        ("not_frame", frame[: head_end - 3]),  # truncated inside the header
         (
             "unknown_schema",
             reframe({**header, "schema": good.SCHEMA.replace("/1", "/2")}, good.SCHEMA.replace("/1", "/2")),

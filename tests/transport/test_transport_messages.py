@@ -48,15 +48,15 @@ def test_frame_round_trip_is_exact_and_binary_is_not_base64(msg: messages.WireMe
     back = codec.decode(data)
     assert back == msg
     header = codec.parse_header(data)
-    schema, _, offset = codec.split_frame(data)
+    schema, head, blobs = codec.split_frame(data)
     assert header["schema"] == schema == msg.SCHEMA
-    # Binary fields are null in the JSON header and follow it raw.
-    blob_total = sum(size for _, size in header.get("$blobs", []))
-    assert len(data) - offset == blob_total
-    text = data[:offset].decode("utf-8", "replace")
+    # Binary fields are {"$blob": i} in the JSON header and follow it raw, in order.
+    assert data.endswith(b"".join(blobs))
     if isinstance(msg, messages.CameraFrame):
-        assert blob_total == len(msg.jpeg) and msg.jpeg in data[offset:]
-        assert header["jpeg"] is None and "base64" not in text
+        assert blobs == [msg.jpeg] and header["jpeg"] == {"$blob": 0}
+        assert len(data) < len(head) + len(msg.jpeg) + 64  # no base64 inflation
+    if isinstance(msg, messages.MapUpdate):
+        assert blobs == [t.png for t in msg.tiles]
 
 
 def test_header_is_readable_json_with_the_wire_field_names() -> None:
@@ -87,7 +87,19 @@ def test_models_are_strict_and_bounded() -> None:
 
 def _frame(header: dict, blobs: bytes = b"") -> bytes:
     schema = header.get("schema", "drnav.RobotState/1") if isinstance(header, dict) else "drnav.RobotState/1"
-    return codec.pack_frame(schema, json.dumps(header).encode(), [blobs])
+    return codec.pack_frame(schema, json.dumps(header).encode(), [blobs] if blobs else [])
+
+
+def _cam(jpeg: object, blobs: list[bytes]) -> bytes:
+    """A CameraFrame frame whose ``jpeg`` field is ``jpeg`` in the header, followed by ``blobs``."""
+    head = {"schema": "drnav.CameraFrame/1", "jpeg": jpeg, "width": 1, "height": 1, "fx": 1.0, "fy": 1.0}
+    head |= {"cx": 0.5, "cy": 0.5, "x_m": 0.0, "y_m": 0.0, "z_m": 1.0, "yaw_rad": 0.0}
+    return codec.pack_frame("drnav.CameraFrame/1", json.dumps(head).encode(), blobs)
+
+
+def test_a_handmade_camera_frame_decodes() -> None:
+    msg = codec.decode(_cam({"$blob": 0}, [b"\xff\xd8jpeg"]))
+    assert isinstance(msg, messages.CameraFrame) and msg.jpeg == b"\xff\xd8jpeg"
 
 
 @pytest.mark.parametrize(
@@ -97,7 +109,9 @@ def _frame(header: dict, blobs: bytes = b"") -> bytes:
         (b'{"schema": "drnav.RobotState/1"}', "not_frame"),
         (codec.pack_frame("drnav.RobotState/1", b"{bad}"), "bad_json"),
         (codec.pack_frame("drnav.MapUpdate/1", b"{bad}"), "bad_json"),
-        (codec.MAGIC + b"\x12drnav.RobotState/1\xff\xff\xff\xff", "not_frame"),
+        (codec.MAGIC + b"\x12drnav.RobotState/1\xff\xff\xff\xff\x00\x00\x00\x00", "not_frame"),
+        (codec.pack_frame("drnav.CameraFrame/1", b"{}", [b"abc"])[:-1], "not_frame"),  # blob cut short
+        (codec.pack_frame("drnav.RobotState/1", b"{}") + b"x", "not_frame"),  # trailing bytes
         (codec.MAGIC + b"\xffdrnav", "not_frame"),
         (_frame([1, 2]), "bad_json"),  # type: ignore[arg-type]
         (_frame({"schema": "drnav.RobotState/2", "x_m": 0, "y_m": 0, "yaw_rad": 0}), "unknown_schema"),
@@ -118,6 +132,10 @@ def _frame(header: dict, blobs: bytes = b"") -> bytes:
             "invalid",
         ),
         (_frame({"schema": "drnav.EStopReply/1", "estop": True, "$blobs": [[["nope"], 1]]}, b"x"), "invalid"),
+        (_cam({"$blob": 1}, [b"x", b"y"]), "invalid"),  # blob 0 unused
+        (_cam({"$blob": 3}, [b"x"]), "invalid"),  # no such blob
+        (_cam({"$blob": 0, "n": 1}, [b"x"]), "invalid"),  # not a plain reference
+        (_cam("aGVsbG8=", []), "invalid"),  # base64 text instead of a blob
     ],
 )
 def test_bad_frames_fail_with_a_reason(payload: bytes, reason: str) -> None:
