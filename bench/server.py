@@ -531,8 +531,9 @@ def main() -> int:
         f"server RSS over {m['seconds']:.0f} s, 3 robots: start {m['rss_start_mib']:.0f} MiB, after warm-up "
         f"{m['rss_after_warmup_mib']:.0f}, end {m['rss_end_mib']:.0f}, max {m['rss_max_mib']:.0f}; "
         f"slope {m['slope_after_warmup_mib_per_min']:+.2f} MiB/min; {m['missions_recorded']} missions stored"
+        f" ({m['source']})"
     )
-    p99_500 = max(r["p99_ms"] for r in results["requests"][500].values() if "baseline" not in r)
+    p99_500 = max(r["p99_ms"] for name, r in results["requests"][500].items() if "baseline" not in name)
     goals = {
         "p99_at_500rps_under_50ms": p99_500 < 50,
         "agent_to_browser_p99_under_100ms": results["sse_1_client"]["p99_ms"] < 100,
