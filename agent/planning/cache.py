@@ -44,6 +44,14 @@ class VersionCache(Generic[V]):
             self._d.popitem(last=False)
         return value, True
 
+    def put(self, costmap: Costmap, extra: Hashable, value: V) -> None:
+        """Store (or replace) the value for this cost map and extra key."""
+        key = (costmap.version, costmap.shape, costmap.res_m, costmap.origin_xy_m, extra)
+        self._d[key] = (costmap.cost, value)
+        self._d.move_to_end(key)
+        while len(self._d) > self.maxsize:
+            self._d.popitem(last=False)
+
     def clear(self) -> None:
         self._d.clear()
 

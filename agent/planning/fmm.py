@@ -57,8 +57,7 @@ class GoalField:
 
 
 def _goal_field(md: MapData, costmap: Costmap, q: Query, cfg: FMMConfig) -> GoalField:
-    box = md.boxes[q.component - 1]
-    assert box is not None
+    box = md.box(q.component)
     comp = md.labels[box] == q.component
     h, w = comp.shape
     phi = np.ones((h, w), dtype=np.float64)

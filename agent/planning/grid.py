@@ -56,8 +56,7 @@ class GridPlanner:
         self._fields: VersionCache[_Field] = VersionCache(self.config.cache_size)
 
     def _build_field(self, costmap: Costmap, md: MapData, component: int, goal_cells: np.ndarray) -> _Field:
-        box = md.boxes[component - 1]
-        assert box is not None
+        box = md.box(component)
         comp = md.labels[box] == component
         pen = cell_penalty(costmap.cost[box], self.config.cost_weight, self.config.unknown_penalty)
         pen[~comp] = np.inf

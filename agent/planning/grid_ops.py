@@ -85,10 +85,12 @@ def cell_penalty(cost: np.ndarray, cost_weight: float, unknown_penalty: float) -
     return np.where(cost == NO_INFORMATION, unknown_penalty, pen)
 
 
-def neighbour_offsets() -> list[tuple[int, int, float]]:
-    """Half of the 8-neighbourhood (each undirected edge once): (di, dj, step length in cells)."""
+def neighbour_offsets(both_ways: bool = False) -> list[tuple[int, int, float]]:
+    """The 8-neighbourhood as (di, dj, step length in cells); half of it (each undirected edge once) unless
+    ``both_ways``."""
     s2 = math.sqrt(2.0)
-    return [(0, 1, 1.0), (1, 0, 1.0), (1, 1, s2), (1, -1, s2)]
+    half = [(0, 1, 1.0), (1, 0, 1.0), (1, 1, s2), (1, -1, s2)]
+    return half + [(-di, -dj, st) for di, dj, st in half] if both_ways else half
 
 
 def endpoint_cell(costmap_shape: tuple[int, int], uv: np.ndarray) -> tuple[int, int] | None:

@@ -21,6 +21,7 @@ from shifted boolean arrays.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from functools import cached_property
@@ -79,10 +80,18 @@ class SkeletonGraph:
     node_ij: np.ndarray
     """(n, 2) int64 full-map [i, j] of each node."""
     graph: sparse.csr_matrix
-    node_comp: np.ndarray
-    """(n,) connected component of each node inside the skeleton graph."""
+    """Symmetric (both directions stored), so csgraph runs with ``directed=True`` and skips a copy."""
     skeleton_ms: float
     """Time spent in skeletonize alone, for the benchmark."""
+
+    @cached_property
+    def node_comp(self) -> np.ndarray:
+        """(n,) connected component of each node inside the skeleton graph (only needed when p_entry and the
+        goal's nearest visible node turn out to be disconnected, so computed lazily)."""
+        if len(self.node_ij) == 0:
+            return np.zeros(0, dtype=np.int32)
+        _, comp = csgraph.connected_components(self.graph, directed=True, connection="strong")
+        return comp.astype(np.int32)
 
     @cached_property
     def node_uv(self) -> np.ndarray:
@@ -101,45 +110,35 @@ class SkeletonGraph:
 def build_skeleton_graph(
     costmap: Costmap, md: MapData, component: int, cfg: MedialAxisConfig
 ) -> SkeletonGraph:
-    box = md.boxes[component - 1]
-    assert box is not None
+    box = md.box(component)
     comp = md.labels[box] == component
     t0 = time.perf_counter()
     skel = skeletonize(comp)
     skel_ms = elapsed_ms(t0)
     h, w = skel.shape
-    nodes = np.flatnonzero(skel)  # sorted flat indices (skeletonize never leaves the input set)
+    nodes = np.flatnonzero(skel)
     n = len(nodes)
     ii, jj = np.divmod(nodes, w)
     pen = cell_penalty(costmap.cost[box][ii, jj], cfg.cost_weight, cfg.unknown_penalty)
-    rows, cols, wts = [], [], []
-    # neighbours by binary search in the sorted node list: work grows with the skeleton, not the crop
-    for di, dj, step in neighbour_offsets():
+    idx = np.full(h * w, -1, dtype=np.int32)
+    idx[nodes] = np.arange(n, dtype=np.int32)
+    # (n, 8) neighbour table, node-major, so flattening it gives CSR order directly (no COO sort)
+    nbr = np.full((n, 8), -1, dtype=np.int64)
+    wt = np.zeros((n, 8))
+    for k, (di, dj, step) in enumerate(neighbour_offsets(both_ways=True)):
         ni, nj = ii + di, jj + dj
-        has = (ni < h) & (nj >= 0) & (nj < w)
-        flat = ni * w + nj
-        pos = np.minimum(np.searchsorted(nodes, flat), max(n - 1, 0))
-        has &= nodes[pos] == flat
+        inside = (ni >= 0) & (ni < h) & (nj >= 0) & (nj < w)
+        b_ = np.where(inside, idx[np.where(inside, ni * w + nj, 0)], -1)
         if di and dj:  # no corner cutting: one of the two edge-adjacent cells must be traversable
-            has &= comp[np.minimum(ni, h - 1), jj] | comp[ii, np.clip(nj, 0, w - 1)]
-        a = np.flatnonzero(has)
-        b = pos[has]
-        rows.append(a)
-        cols.append(b)
-        wts.append(step * costmap.res_m * 0.5 * (pen[a] + pen[b]))
-    r = np.concatenate(rows)
-    c = np.concatenate(cols)
-    wv = np.concatenate(wts)
-    # both directions stored, so queries run csgraph with directed=True and skip its symmetrising copy
-    graph = sparse.csr_matrix(
-        (np.concatenate([wv, wv]), (np.concatenate([r, c]), np.concatenate([c, r]))), (n, n)
-    )
-    if n:
-        _, node_comp = csgraph.connected_components(graph, directed=True, connection="weak")
-    else:
-        node_comp = np.zeros(0, dtype=np.int32)
+            corner = comp[np.clip(ni, 0, h - 1), jj] | comp[ii, np.clip(nj, 0, w - 1)]
+            b_ = np.where(corner, b_, -1)
+        nbr[:, k] = b_
+        wt[:, k] = step * costmap.res_m * 0.5 * (pen + pen[np.maximum(b_, 0)])
+    has = nbr >= 0
+    indptr = np.concatenate([[0], np.cumsum(has.sum(axis=1))])
+    graph = sparse.csr_matrix((wt[has], nbr[has], indptr), shape=(n, n))
     node_ij = np.column_stack([ii + box[0].start, jj + box[1].start]).astype(np.int64)
-    return SkeletonGraph(box, skel, node_ij, graph, node_comp.astype(np.int32), skel_ms)
+    return SkeletonGraph(box, skel, node_ij, graph, skel_ms)
 
 
 def _nearest_visible(
@@ -214,7 +213,7 @@ class MedialAxisPlanner:
             raise ValueError("straight_line_m and cost_weight must be >= 0, max_entry_candidates >= 1")
         self._maps: VersionCache[MapData] = VersionCache(2)
         self._skels: VersionCache[SkeletonGraph] = VersionCache(self.config.cache_size)
-        self._trees: VersionCache[np.ndarray] = VersionCache(self.config.tree_cache_size)
+        self._trees: VersionCache[_Tree] = VersionCache(self.config.tree_cache_size)
 
     def _map_data(self, costmap: Costmap) -> tuple[MapData, bool]:
         return self._maps.get_or_build(
@@ -279,26 +278,33 @@ class MedialAxisPlanner:
                     elapsed_ms(t0),
                     self.name,
                 )
-        same = sg.node_comp == sg.node_comp[entry]
-        exit_ = _nearest_visible(md.trav, sg, same, target_uv, cfg.max_entry_candidates)
-        if exit_ < 0:
-            exit_, tail = _grid_link(md, sg, q.component, target_uv, same)
+        exit_ = _nearest_visible(md.trav, sg, None, target_uv, cfg.max_entry_candidates)
+        tree: _Tree | None = None
+        cold_tree = False
+        if exit_ >= 0:
+            bound = 2.0 * float(np.hypot(*(sg.node_uv[entry] - sg.node_uv[exit_]))) * costmap.res_m + 1.0
+            tree, cold_tree = self._tree_reaching(costmap, sg, q.component, exit_, entry, bound)
+        if tree is None:  # the goal's nearest visible node is on a skeleton piece the entry cannot reach
+            same = sg.node_comp == sg.node_comp[entry]
+            exit_ = _nearest_visible(md.trav, sg, same, target_uv, cfg.max_entry_candidates)
             if exit_ < 0:
-                return PlanResult.failure(
-                    PlanStatus.UNREACHABLE,
-                    "no skeleton cell connected to the start's entry point reaches the goal",
-                    elapsed_ms(t0),
-                    self.name,
-                )
-            tail = tail[::-1]
-        pred, cold_tree = self._trees.get_or_build(
-            costmap, (q.component, exit_), lambda: self._tree(sg, exit_)
-        )
+                exit_, tail = _grid_link(md, sg, q.component, target_uv, same)
+                if exit_ < 0:
+                    return PlanResult.failure(
+                        PlanStatus.UNREACHABLE,
+                        "no skeleton cell connected to the start's entry point reaches the goal",
+                        elapsed_ms(t0),
+                        self.name,
+                    )
+                tail = tail[::-1]
+            tree, cold_tree = self._tree_reaching(costmap, sg, q.component, exit_, entry, math.inf)
+            assert tree is not None  # same graph component: always reachable
+        pred = tree.pred
         chain = [entry]
         cur = entry
         while cur != exit_:
             cur = int(pred[cur])
-            if cur < 0:  # cannot happen inside one graph component; kept as a guard against a bug
+            if cur < 0:  # cannot happen once the entry is reached; kept as a guard against a bug
                 return PlanResult.failure(
                     PlanStatus.UNREACHABLE, "skeleton graph walk broke", elapsed_ms(t0), self.name
                 )
@@ -325,7 +331,38 @@ class MedialAxisPlanner:
             skeleton_cells=n,
         )
 
-    @staticmethod
-    def _tree(sg: SkeletonGraph, exit_node: int) -> np.ndarray:
-        _, pred = csgraph.dijkstra(sg.graph, directed=True, indices=exit_node, return_predecessors=True)
-        return pred
+    def _tree_reaching(
+        self, costmap: Costmap, sg: SkeletonGraph, component: int, exit_node: int, entry: int, bound: float
+    ) -> tuple[_Tree | None, bool]:
+        """A Dijkstra tree rooted at ``exit_node`` that reaches ``entry``, or None if nothing does.
+
+        Dijkstra stops at a cost limit, doubled from ``bound`` until the entry is settled: a short query then
+        settles only the nearby part of a large skeleton. Trees are cached with their limit and grown on reuse."""
+        key = (component, exit_node)
+        tree, built = self._trees.get_or_build(costmap, key, lambda: _dijkstra(sg, exit_node, bound))
+        while not np.isfinite(tree.dist[entry]):
+            if math.isinf(tree.limit):
+                return None, built
+            grown = max(bound, tree.limit * 4.0)
+            tree = _dijkstra(sg, exit_node, grown if grown < tree.total_weight else math.inf)
+            self._trees.put(costmap, key, tree)
+            built = True
+        return tree, built
+
+
+@dataclass(frozen=True)
+class _Tree:
+    pred: np.ndarray
+    dist: np.ndarray
+    limit: float
+    total_weight: float
+
+
+def _dijkstra(sg: SkeletonGraph, root: int, limit: float) -> _Tree:
+    total = float(sg.graph.data.sum())
+    if limit >= total:
+        limit = math.inf
+    dist, pred = csgraph.dijkstra(
+        sg.graph, directed=True, indices=root, return_predecessors=True, limit=limit
+    )
+    return _Tree(pred=pred, dist=dist, limit=limit, total_weight=total)

@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage
 
 from agent.planning.costmap import NO_INFORMATION, Costmap
 from agent.planning.grid_ops import endpoint_cell, label_components
@@ -26,17 +25,27 @@ class MapData:
     """bool (H, W): cells a path may enter."""
     labels: np.ndarray
     """int32 (H, W): 4-connected component id, 0 where not traversable."""
-    boxes: list[tuple[slice, slice] | None]
-    """``boxes[k - 1]`` is the bounding box of component k."""
     known_trav: np.ndarray
     """bool (H, W): traversable and known; smoothing shortcuts stay inside it so they never cut into unknown."""
+    _boxes: dict[int, tuple[slice, slice]] = field(default_factory=dict)
+
+    def box(self, component: int) -> tuple[slice, slice]:
+        """Bounding box of one component (computed on first use: maps have many tiny components)."""
+        b = self._boxes.get(component)
+        if b is None:
+            m = self.labels == component
+            rows = np.flatnonzero(m.any(axis=1))
+            cols = np.flatnonzero(m[rows[0] : rows[-1] + 1].any(axis=0))
+            b = (slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1))
+            self._boxes[component] = b
+        return b
 
 
 def build_map_data(costmap: Costmap, allow_unknown: bool, lethal_cost: int = 254) -> MapData:
     trav = costmap.traversable(allow_unknown, lethal_cost)
     labels = label_components(trav)
     known = trav & (costmap.cost != NO_INFORMATION) if allow_unknown else trav
-    return MapData(trav=trav, labels=labels, boxes=ndimage.find_objects(labels), known_trav=known)
+    return MapData(trav=trav, labels=labels, known_trav=known)
 
 
 @dataclass(frozen=True)
