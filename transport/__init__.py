@@ -11,7 +11,14 @@ from transport import codec, keys, messages
 from transport.bus import QOS, Bus, BusHandle, TopicQoS
 from transport.codec import DecodeError
 from transport.config import DEFAULT_PORT, BusConfig
-from transport.errors import BusClosedError, BusError, BusTimeoutError, NoResponderError, RemoteError
+from transport.errors import (
+    BusClosedError,
+    BusError,
+    BusOpenError,
+    BusTimeoutError,
+    NoResponderError,
+    RemoteError,
+)
 from transport.follow import MapFollower
 from transport.mapstream import MapApplyResult, MapStreamDecoder, MapStreamEncoder, MapTileCache
 from transport.messages import MapCell
@@ -25,6 +32,7 @@ __all__ = [
     "BusConfig",
     "BusError",
     "BusHandle",
+    "BusOpenError",
     "BusStats",
     "BusTimeoutError",
     "DecodeError",

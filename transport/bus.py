@@ -31,8 +31,8 @@ import zenoh
 import zenoh.ext as zext
 
 from transport import codec, keys, messages
-from transport.config import BusConfig
-from transport.errors import BusClosedError, BusTimeoutError, NoResponderError, RemoteError
+from transport.config import BusConfig, short_error
+from transport.errors import BusClosedError, BusOpenError, BusTimeoutError, NoResponderError, RemoteError
 from transport.mapstream import MapTileCache
 from transport.messages import WireMessage
 from transport.stats import BusStats, LogLimiter, StatsRecorder
@@ -257,7 +257,11 @@ class Bus:
 
     def __init__(self, config: BusConfig | None = None) -> None:
         self.config = config or BusConfig()
-        self._session = zenoh.open(self.config.to_zenoh())
+        conf = self.config.to_zenoh()
+        try:
+            self._session = zenoh.open(conf)
+        except Exception as e:  # zenoh raises its own ZError (endpoint in use, unresolvable, ...)
+            raise BusOpenError(f"cannot open the zenoh session: {short_error(e)}") from None
         self._lock = threading.RLock()
         self._closing = False
         self._publishers: dict[str, Any] = {}

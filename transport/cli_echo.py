@@ -53,8 +53,8 @@ def run(args: argparse.Namespace) -> int:
     config = BusConfig(connect=connect or [], listen=args.listen or [], config_file=args.config)
     try:
         bus = Bus(config)
-    except Exception as e:  # zenoh reports bad endpoints and config files as its own error type
-        return _fail(f"cannot open the zenoh session: {e}".splitlines()[0])
+    except ValueError as e:  # BusOpenError or a bad config entry / file
+        return _fail(str(e).splitlines()[0])
     lines: queue.Queue[str] = queue.Queue()
 
     def on_msg(robot_id: str, msg: messages.WireMessage) -> None:

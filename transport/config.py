@@ -80,7 +80,9 @@ class BusConfig:
             try:
                 conf = zenoh.Config.from_file(str(path))
             except Exception as e:  # zenoh raises its own ZError for parse errors
-                raise ValueError(f"zenoh config file {self.config_file!r} is invalid: {_short(e)}") from None
+                raise ValueError(
+                    f"zenoh config file {self.config_file!r} is invalid: {short_error(e)}"
+                ) from None
         else:
             conf = zenoh.Config()
         settings: dict[str, Any] = {
@@ -98,11 +100,11 @@ class BusConfig:
             try:
                 conf.insert_json5(key, json.dumps(value))
             except Exception as e:
-                raise ValueError(f"bad zenoh config entry {key}={value!r}: {_short(e)}") from None
+                raise ValueError(f"bad zenoh config entry {key}={value!r}: {short_error(e)}") from None
         return conf
 
 
-def _short(err: Exception) -> str:
+def short_error(err: Exception) -> str:
     """Zenoh's config errors embed Rust debug output and source paths; keep the message."""
     text = str(err)
     m = re.search(r'msg: "(.*?)(?: at /[^"]*)?"', text)

@@ -1,6 +1,7 @@
 """Errors raised by the bus. The tree, drawn once::
 
     BusError                  anything the bus refuses or cannot do
+    ├── BusOpenError          the Zenoh session could not open (port in use, bad endpoint); also a ValueError
     ├── BusClosedError        the bus was closed
     ├── NoResponderError      a request found nobody serving that key (fails at once)
     ├── BusTimeoutError       a responder exists but no reply came within the timeout
@@ -15,6 +16,13 @@ from __future__ import annotations
 
 class BusError(Exception):
     """Base of every bus error."""
+
+
+class BusOpenError(BusError, ValueError):
+    """The Zenoh session could not be opened: an endpoint is in use or unresolvable, or the config is bad.
+
+    Also a ``ValueError``, because it usually comes from what the user configured.
+    """
 
 
 class BusClosedError(BusError):

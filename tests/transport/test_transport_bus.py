@@ -14,6 +14,7 @@ from transport import (
     Bus,
     BusClosedError,
     BusConfig,
+    BusOpenError,
     BusTimeoutError,
     MapFollower,
     MapStreamEncoder,
@@ -281,3 +282,14 @@ def test_config_file_is_passed_through(tcp_port: int, tmp_path) -> None:
         wait_matched(agent, "drnav/sim-0/path")
         agent.publish("sim-0", messages.Path(planner="grid"))
         assert wait_until(lambda: len(got) == 1)
+
+
+def test_a_port_in_use_is_a_clear_open_error(tcp_port: int) -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", tcp_port))
+        s.listen()
+        with pytest.raises(BusOpenError, match="Address already in use") as info:
+            Bus(BusConfig.server(tcp_port))
+    assert isinstance(info.value, ValueError)
