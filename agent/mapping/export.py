@@ -31,9 +31,44 @@ class CostmapConfig:
     lethal_radius_m: float = 0.0
     """Also mark cells within this distance of an obstacle lethal. Planners that ignore graded costs (FMM)
     then keep the robot's centre this far from obstacles; 0 leaves the obstacles as they are."""
+    coarsen: int = 1
+    """Plan on cells this many times larger (2: 10 cm from 5 cm), a 4x cheaper FMM; obstacles win a block."""
     clear_radius_m: float = 0.15
     """Around ``clear_xy_m`` (the robot), cells made lethal only by ``lethal_radius_m`` are freed again, so a
     robot standing near a wall can still plan away from it."""
+
+
+def grow_lethal(
+    state: np.ndarray,
+    res_m: float,
+    lethal_radius_m: float,
+    clear_ij: tuple[int, int] | None = None,
+    clear_radius_m: float = 0.15,
+) -> np.ndarray:
+    """Mark cells within ``lethal_radius_m`` of an occupied cell occupied too (a new array).
+
+    Around ``clear_ij`` (the robot's cell) cells that were occupied only through this growth are left as
+    they were: the robot stands there, so it must be able to plan away.
+    """
+    occ = state == 100
+    if lethal_radius_m <= 0.0 or not occ.any():
+        return state.copy()
+    ii, jj = np.nonzero(occ)
+    k = int(np.ceil(lethal_radius_m / res_m - 1e-9))
+    h, w = state.shape
+    i0, i1 = max(0, int(ii.min()) - k), min(h, int(ii.max()) + k + 1)
+    j0, j1 = max(0, int(jj.min()) - k), min(w, int(jj.max()) + k + 1)
+    yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
+    grown = np.zeros(state.shape, dtype=bool)
+    grown[i0:i1, j0:j1] = binary_dilation(occ[i0:i1, j0:j1], structure=(yy * yy + xx * xx) <= k * k)
+    if clear_ij is not None:
+        ci, cj = clear_ij
+        r = max(1, int(np.ceil(clear_radius_m / res_m)))
+        sl = (slice(max(0, ci - r), max(0, ci + r + 1)), slice(max(0, cj - r), max(0, cj + r + 1)))
+        grown[sl] &= occ[sl]
+    out = state.copy()
+    out[grown] = 100
+    return out
 
 
 def occupancy_state(
@@ -45,23 +80,28 @@ def occupancy_state(
     """ROS OccupancyGrid values: -1 unknown, 0 free, 100 occupied (int8, the map's shape)."""
     state = np.full(m.shape, -1, dtype=np.int8)
     state[m.explored | m.visited] = 0
-    occ = m.obstacle
-    if lethal_radius_m > 0.0 and occ.any():
-        ii, jj = np.nonzero(occ)
-        k = int(np.ceil(lethal_radius_m / m.res_m))
-        i0, i1 = max(0, int(ii.min()) - k), min(m.shape[0], int(ii.max()) + k + 1)
-        j0, j1 = max(0, int(jj.min()) - k), min(m.shape[1], int(jj.max()) + k + 1)
-        yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
-        grown = np.zeros(m.shape, dtype=bool)
-        grown[i0:i1, j0:j1] = binary_dilation(occ[i0:i1, j0:j1], structure=(yy * yy + xx * xx) <= k * k)
-        if clear_xy_m is not None:
-            ci, cj = m.world_to_cell(*clear_xy_m)
-            r = int(np.ceil(clear_radius_m / m.res_m))
-            sl = (slice(max(0, ci - r), ci + r + 1), slice(max(0, cj - r), cj + r + 1))
-            grown[sl] &= occ[sl]
-        occ = grown
-    state[occ] = 100
-    return state
+    state[m.obstacle] = 100
+    clear = m.world_to_cell(*clear_xy_m) if clear_xy_m is not None else None
+    return grow_lethal(state, m.res_m, lethal_radius_m, clear, clear_radius_m)
+
+
+def coarsen_state(state: np.ndarray, f: int) -> np.ndarray:
+    """Occupancy pooled over f x f blocks: occupied if any cell is, else free if any cell is, else unknown.
+
+    The grid is padded with unknown to a multiple of ``f``; the origin stays (block [0, 0] starts at cell
+    [0, 0]), so world coordinates are unchanged.
+    """
+    h, w = state.shape
+    hp, wp = -(-h // f) * f, -(-w // f) * f
+    pad = np.full((hp, wp), -1, dtype=np.int8)
+    pad[:h, :w] = state
+    blocks = pad.reshape(hp // f, f, wp // f, f)
+    occ = (blocks == 100).any(axis=(1, 3))
+    free = (blocks == 0).any(axis=(1, 3))
+    out = np.full(occ.shape, -1, dtype=np.int8)
+    out[free] = 0
+    out[occ] = 100
+    return out
 
 
 def to_occupancy(
@@ -88,12 +128,19 @@ def to_costmap(
     from agent.planning import Costmap, OccupancyMap
 
     c = config or CostmapConfig()
+    f = max(1, int(c.coarsen))
+    res = m.res_m * f
+    state = occupancy_state(m)
+    if f > 1:
+        state = coarsen_state(state, f)
+    # the lethal band is grown at the planning resolution, so coarsening does not widen it
+    clear = None
+    if clear_xy_m is not None:
+        ci, cj = m.world_to_cell(*clear_xy_m)
+        clear = (ci // f, cj // f)
+    state = grow_lethal(state, res, c.lethal_radius_m, clear, c.clear_radius_m)
     return Costmap.from_occupancy(
-        OccupancyMap(
-            state=occupancy_state(m, c.lethal_radius_m, clear_xy_m, c.clear_radius_m),
-            res_m=m.res_m,
-            origin_xy_m=m.origin_xy_m,
-        ),
+        OccupancyMap(state=state, res_m=res, origin_xy_m=m.origin_xy_m),
         robot_radius_m=c.robot_radius_m,
         inflation_radius_m=c.inflation_radius_m,
         cost_scaling_factor=c.cost_scaling_factor,
