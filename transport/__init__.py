@@ -1,16 +1,18 @@
 """drnav's transport: the only package that imports zenoh.
 
 Modules: ``messages`` (every wire message), ``keys`` (key expressions), ``codec`` (wire framing, JPEG),
-``mapstream`` (tile keyframes and deltas), ``bus`` (the Zenoh session wrapper), ``follow`` (a map follower for
-receivers), ``errors`` (the exception tree).
+``mapstream`` (tile keyframes and deltas), ``bus`` (the Zenoh session wrapper) with ``qos`` (per-topic QoS),
+``delivery`` (worker queues, handles), ``config``, ``stats``; ``follow`` (a map follower for receivers),
+``errors`` (the exception tree).
 """
 
 from __future__ import annotations
 
 from transport import codec, keys, messages
-from transport.bus import QOS, Bus, BusHandle, TopicQoS
+from transport.bus import Bus
 from transport.codec import DecodeError
 from transport.config import DEFAULT_PORT, BusConfig
+from transport.delivery import BusHandle
 from transport.errors import (
     BusClosedError,
     BusError,
@@ -22,6 +24,7 @@ from transport.errors import (
 from transport.follow import MapFollower
 from transport.mapstream import MapApplyResult, MapStreamDecoder, MapStreamEncoder, MapTileCache
 from transport.messages import MapCell
+from transport.qos import QOS, TopicQoS
 from transport.stats import BusStats, KeyStats
 
 __all__ = [

@@ -1,11 +1,12 @@
 """The bus: one object owning one Zenoh session, speaking drnav messages.
 
-- ``publish(robot_id, msg)`` sends on ``drnav/<robot_id>/<topic>`` with the topic's QoS (``QOS`` below). The
-  bus numbers ``seq`` per key when the message leaves it at 0 and fills in ``robot_id``.
+- ``publish(robot_id, msg)`` sends on ``drnav/<robot_id>/<topic>`` with the topic's QoS (``transport.qos``).
+  The bus numbers ``seq`` per key when the message leaves it at 0 and fills in ``robot_id``.
 - ``subscribe(key_expr, callback)`` delivers ``callback(robot_id, msg)`` on one worker thread per
   subscription, behind a bounded queue that drops the oldest telemetry. MissionEvents are never dropped from
-  the queue, and subscriptions that may carry events or state use Zenoh's advanced subscriber: history from
-  the publishers' caches (late joiners, restarted servers) and miss detection with recovery.
+  the queue; subscriptions that can match events use Zenoh's advanced subscriber (history from the
+  publishers' caches for late joiners and restarted servers, miss detection with recovery). With history, a
+  subscriber also gets each robot's latest state, answered by the publishing bus.
 - ``serve`` / ``request``: query/reply with typed errors (``transport.errors``).
 - ``declare_alive`` / ``watch_alive``: liveliness tokens on ``drnav/<robot_id>/alive``.
 - ``snapshot(robot_id)``: the latest state, map keyframe, frontiers and path this bus published for a robot;
@@ -22,19 +23,20 @@ import logging
 import threading
 import time
 import weakref
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import zenoh
 import zenoh.ext as zext
 
 from transport import codec, keys, messages
 from transport.config import BusConfig, short_error
+from transport.delivery import BusHandle, Worker
 from transport.errors import BusClosedError, BusOpenError, BusTimeoutError, NoResponderError, RemoteError
 from transport.mapstream import MapTileCache
 from transport.messages import WireMessage
+from transport.qos import CONGESTION, PRIORITY, QOS, latest_selectors
 from transport.stats import BusStats, LogLimiter, StatsRecorder
 
 log = logging.getLogger(__name__)
@@ -45,156 +47,6 @@ AliveCallback = Callable[[str, bool], None]
 """``callback(robot_id, alive)``, called on the watcher's worker thread."""
 QueryHandler = Callable[[Any], WireMessage]
 """``handler(request) -> reply``, called on a Zenoh thread; it may block briefly."""
-
-
-@dataclass(frozen=True)
-class TopicQoS:
-    """How one topic travels."""
-
-    congestion: Literal["drop", "block"]
-    """drop: the publisher drops under congestion (fresh telemetry matters more); block: it waits."""
-    priority: Literal["high", "data", "low"]
-    history: Literal["none", "latest", "cache"] = "none"
-    """What a late subscriber with history gets: nothing; the latest sample (answered by a queryable on the
-    same key, because an advanced publisher costs ~20-50 µs a put); or the advanced publisher's cache of the
-    last ``BusConfig.events_cache`` samples, with miss detection and recovery."""
-    lossless: bool = False
-    """Never dropped from subscriber queues."""
-    express: bool = False
-    """Sent without batching, for latency."""
-
-
-QOS: dict[str, TopicQoS] = {
-    "state": TopicQoS("drop", "high", history="latest", express=True),
-    "map": TopicQoS("block", "data"),
-    "frontiers": TopicQoS("drop", "data"),
-    "detections": TopicQoS("block", "data"),
-    "verdicts": TopicQoS("block", "data"),
-    "path": TopicQoS("drop", "data"),
-    "camera": TopicQoS("drop", "low"),
-    "events": TopicQoS("block", "high", history="cache", lossless=True),
-}
-"""QoS per topic. Late joiners get state from the latest-value queryable, events from the advanced
-publisher's cache, and the map from the snapshot queryable (see ``MapFollower``)."""
-
-LATEST_TOPICS: tuple[str, ...] = tuple(t for t, q in QOS.items() if q.history == "latest")
-
-_PRIORITY = {
-    "high": zenoh.Priority.INTERACTIVE_HIGH,
-    "data": zenoh.Priority.DATA,
-    "low": zenoh.Priority.DATA_LOW,
-}
-_CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionControl.BLOCK}
-
-
-def _latest_selectors(key_expr: str) -> list[str]:
-    """Keys to query for the latest value of each ``latest`` topic that ``key_expr`` can match.
-
-    Only those topics' queryables are asked, never ``goal`` or ``estop`` (a get on ``drnav/**`` would reach
-    them too).
-    """
-    parts = key_expr.split("/")
-    robot = parts[1] if len(parts) == 3 and parts[1] != "**" else "*"
-    ke = zenoh.KeyExpr(key_expr)
-    return [f"drnav/{robot}/{t}" for t in LATEST_TOPICS if ke.intersects(f"drnav/{robot}/{t}")]
-
-
-class BusHandle:
-    """A declared subscription, queryable, token or watcher. ``close()`` is idempotent."""
-
-    def __init__(self, key_expr: str, undeclare: list[Any], worker: _Worker | None = None) -> None:
-        self.key_expr = key_expr
-        self._undeclare = undeclare
-        self._worker = worker
-        self._closed = False
-        self._bus: Bus | None = None
-
-    def close(self) -> None:
-        """Stop receiving; nothing is delivered after this returns (except a callback already running)."""
-        if self._closed:
-            return
-        self._closed = True
-        if self._worker is not None:
-            self._worker.closing = True
-        for entity in self._undeclare:
-            try:
-                entity.undeclare()
-            except Exception as e:  # already undeclared or session closed: nothing left to release
-                log.debug("undeclare of %s failed: %s", self.key_expr, e)
-        if self._worker is not None:
-            self._worker.stop(self._bus.config.close_timeout_s if self._bus else 2.0)
-        if self._bus is not None:
-            self._bus._forget(self)
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
-
-    def __enter__(self) -> BusHandle:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-class _Worker:
-    """A bounded queue and one thread that hands its items to ``handle``, in order."""
-
-    def __init__(
-        self, name: str, queue_size: int, handle: Callable[[Any], None], on_drop: Callable[[Any], None]
-    ):
-        self._items: deque[tuple[Any, bool]] = deque()
-        self._droppable = 0
-        self._cond = threading.Condition()
-        self._queue_size = max(1, queue_size)
-        self._handle = handle
-        self._on_drop = on_drop
-        self.closing = False
-        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
-        self._thread.start()
-
-    def push(self, item: Any, droppable: bool) -> None:
-        """Queue an item. Droppable items are bounded (the oldest goes); lossless ones are never dropped."""
-        dropped = None
-        with self._cond:
-            if self.closing:
-                return
-            if droppable and self._droppable >= self._queue_size:
-                for i, (old, old_droppable) in enumerate(self._items):
-                    if old_droppable:
-                        dropped = old
-                        del self._items[i]
-                        self._droppable -= 1
-                        break
-            self._items.append((item, droppable))
-            self._droppable += droppable
-            self._cond.notify()
-        if dropped is not None:
-            self._on_drop(dropped)
-
-    def _run(self) -> None:
-        while True:
-            with self._cond:
-                while not self._items and not self.closing:
-                    self._cond.wait(timeout=0.5)
-                if self.closing:
-                    return
-                item, droppable = self._items.popleft()
-                self._droppable -= droppable
-            self._handle(item)
-
-    def stop(self, timeout_s: float) -> None:
-        with self._cond:
-            self.closing = True
-            self._items.clear()
-            self._droppable = 0
-            self._cond.notify_all()
-        if threading.current_thread() is not self._thread:
-            self._thread.join(timeout_s)
-            if self._thread.is_alive():
-                log.warning(
-                    "%s still running a callback after %.1f s; leaving it", self._thread.name, timeout_s
-                )
 
 
 class _Latest:
@@ -346,8 +198,8 @@ class Bus:
             return pub
         qos = QOS[topic]
         common = {
-            "congestion_control": _CONGESTION[qos.congestion],
-            "priority": _PRIORITY[qos.priority],
+            "congestion_control": CONGESTION[qos.congestion],
+            "priority": PRIORITY[qos.priority],
             "express": qos.express,
             "reliability": zenoh.Reliability.RELIABLE,
         }
@@ -468,7 +320,7 @@ class Bus:
         if history is None:
             history = any(ke.intersects(f"drnav/*/{t}") for t in ("state", "events"))
         lossless = ke.intersects("drnav/*/events")
-        worker = _Worker(
+        worker = Worker(
             f"drnav-sub:{key_expr}",
             queue_size or self.config.queue_size,
             lambda item: self._deliver(item, callback),
@@ -498,7 +350,7 @@ class Bus:
         else:
             handle._undeclare.append(self._session.declare_subscriber(key_expr, on_sample))
         if history:
-            for selector in _latest_selectors(key_expr):
+            for selector in latest_selectors(key_expr):
 
                 def on_reply(reply: zenoh.Reply) -> None:
                     if worker.closing or reply.ok is None:
@@ -510,7 +362,7 @@ class Bus:
                 self._session.get(selector, on_reply, timeout=self.config.request_timeout_s)
         return self._add(handle)
 
-    def _accept(self, worker: _Worker, key: str, payload: zenoh.ZBytes) -> None:
+    def _accept(self, worker: Worker, key: str, payload: zenoh.ZBytes) -> None:
         self._stats.received(key)
         if len(payload) > self.config.max_payload_bytes:
             self._drop(key, "oversized", f"payload of {len(payload)} bytes")
@@ -685,7 +537,7 @@ class Bus:
                 self._stats.callback_error()
                 log.exception("liveliness callback raised")
 
-        worker = _Worker(f"drnav-alive:{key_expr}", 1 << 30, deliver, lambda _item: None)
+        worker = Worker(f"drnav-alive:{key_expr}", 1 << 30, deliver, lambda _item: None)
 
         def on_sample(sample: zenoh.Sample) -> None:
             if worker.closing:

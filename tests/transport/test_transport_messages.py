@@ -175,5 +175,17 @@ def test_package_exports_what_all_claims() -> None:
     for name in transport.__all__:
         assert hasattr(transport, name), name
     public = {n for n in vars(transport) if not n.startswith("_") and n != "annotations"}
-    modules = {"bus", "codec", "config", "errors", "follow", "keys", "mapstream", "messages", "stats"}
+    modules = {
+        "bus",
+        "codec",
+        "config",
+        "delivery",
+        "errors",
+        "follow",
+        "keys",
+        "mapstream",
+        "messages",
+        "qos",
+        "stats",
+    }
     assert public - modules == set(transport.__all__) - {"codec", "keys", "messages"}

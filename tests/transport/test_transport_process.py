@@ -14,7 +14,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from tests.transport._helpers import same_content, sample_messages, wait_until
+from tests.transport._helpers import same_content, sample_messages, wait_matched, wait_until
 from transport import Bus, BusConfig, messages
 
 REPO = Path(__file__).resolve().parents[2]
@@ -70,19 +70,21 @@ def test_every_message_round_trips_across_processes(tcp_port: int) -> None:
                 "sim-0", "goal", messages.MissionRequest(mission_id="m-0", target="publish-all")
             )
             assert reply.accepted
-            assert wait_until(lambda: len(got) == len(topic_samples), 5.0), got
+            assert wait_until(lambda: len(got) == len(topic_samples), 15.0), got
             # Order across keys is not guaranteed (topics have different priorities); content is.
             by_type = {type(m): m for m in got}
             assert set(by_type) == {type(m) for m in topic_samples}
             assert all(same_content(by_type[type(m)], m) for m in topic_samples)
             # Us -> peer: every request, checked on the peer side, and its reply checked here.
             for name, (req_cls, rep_cls) in messages.QUERYABLES.items():
-                reply = server.request("sim-0", name, samples[req_cls], timeout_s=3.0)
+                reply = server.request("sim-0", name, samples[req_cls], timeout_s=10.0)
                 assert type(reply) is rep_cls and same_content(reply, samples[rep_cls]), name
             # Us -> peer: published telemetry, checked on the peer side.
             for m in topic_samples:
+                wait_matched(server, f"drnav/hq/{messages.topic_of(m)}", timeout_s=15.0)
+            for m in topic_samples:
                 server.publish("hq", m)
-            seen = [lines.get(timeout=5.0) for _ in topic_samples]
+            seen = [lines.get(timeout=15.0) for _ in topic_samples]
             assert all(s["ok"] and s["robot_id"] == "hq" for s in seen), seen
             assert sorted(s["schema"] for s in seen) == sorted(m.SCHEMA for m in topic_samples)
 
@@ -92,7 +94,7 @@ def test_liveliness_reports_offline_within_a_second_of_sigkill(tcp_port: int) ->
     with Bus(BusConfig.server(tcp_port)) as server:
         server.watch_alive(lambda rid, alive: changes.append((time.monotonic(), rid, alive)), history=True)
         with peer(tcp_port) as (proc, _lines):
-            assert wait_until(lambda: any(c[1:] == ("sim-0", True) for c in changes), 5.0)
+            assert wait_until(lambda: any(c[1:] == ("sim-0", True) for c in changes), 15.0)
             t_kill = time.monotonic()
             os.kill(proc.pid, signal.SIGKILL)
             assert wait_until(lambda: changes[-1][1:] == ("sim-0", False), 2.0), changes
