@@ -112,42 +112,42 @@ def segments_clear(trav: np.ndarray, p0_uv: np.ndarray, p1_uv: np.ndarray) -> np
     m = len(p0)
     if m == 0:
         return np.zeros(0, dtype=bool)
+    h, w = trav.shape
     d = p1 - p0
     lo = np.floor(np.minimum(p0, p1)) + 1.0
-    hi = np.ceil(np.maximum(p0, p1)) - 1.0
-    counts = np.maximum(hi - lo + 1.0, 0.0).astype(np.int64)  # grid lines strictly between, per axis
+    counts = np.maximum(np.ceil(np.maximum(p0, p1)) - lo, 0.0).astype(np.int64)  # grid lines strictly between
     ts = [np.zeros((m, 1)), np.ones((m, 1))]
-    for ax in (0, 1):
-        k = int(counts[:, ax].max())
-        if k == 0:
-            continue
-        lines = lo[:, ax : ax + 1] + np.arange(k)[None, :]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (lines - p0[:, ax : ax + 1]) / d[:, ax : ax + 1]
-        t[np.arange(k)[None, :] >= counts[:, ax : ax + 1]] = np.nan
-        ts.append(t)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for ax in (0, 1):
+            k = int(counts[:, ax].max())
+            if k == 0:
+                continue
+            ar = np.arange(k)[None, :]
+            t = (lo[:, ax : ax + 1] + ar - p0[:, ax : ax + 1]) / d[:, ax : ax + 1]
+            t[ar >= counts[:, ax : ax + 1]] = np.nan
+            ts.append(t)
     t_all = np.sort(np.concatenate(ts, axis=1), axis=1)  # NaN padding sorts last
     valid = t_all[:, 1:] > t_all[:, :-1]
-    tm = 0.5 * (t_all[:, 1:] + t_all[:, :-1])
-    tm = np.where(valid, tm, 0.0)
+    tm = np.where(valid, 0.5 * (t_all[:, 1:] + t_all[:, :-1]), 0.0)
     ci = np.floor(p0[:, 1:2] + tm * d[:, 1:2]).astype(np.int64)
     cj = np.floor(p0[:, 0:1] + tm * d[:, 0:1]).astype(np.int64)
-    # forward-fill skipped pieces with the previous real cell (piece 0 is always real)
-    idx = np.where(valid, np.arange(valid.shape[1])[None, :], 0)
-    idx = np.maximum.accumulate(idx, axis=1)
-    rows = np.arange(m)[:, None]
-    ci, cj = ci[rows, idx], cj[rows, idx]
-    h, w = trav.shape
-    inb = (ci >= 0) & (ci < h) & (cj >= 0) & (cj < w)
-    ok = inb.all(axis=1)
-    cic, cjc = np.clip(ci, 0, h - 1), np.clip(cj, 0, w - 1)
-    ok &= trav[cic, cjc].all(axis=1)
-    di, dj = np.diff(cic, axis=1), np.diff(cjc, axis=1)
+    if not valid.all():  # forward-fill skipped pieces with the previous real cell (piece 0 is always real)
+        idx = np.maximum.accumulate(np.where(valid, np.arange(valid.shape[1])[None, :], 0), axis=1)
+        rows = np.arange(m)[:, None]
+        ci, cj = ci[rows, idx], cj[rows, idx]
+    ok = (ci.min(axis=1) >= 0) & (cj.min(axis=1) >= 0) & (ci.max(axis=1) < h) & (cj.max(axis=1) < w)
+    ci = np.minimum(np.maximum(ci, 0), h - 1)
+    cj = np.minimum(np.maximum(cj, 0), w - 1)
+    ok &= trav[ci, cj].all(axis=1)
+    di, dj = ci[:, 1:] - ci[:, :-1], cj[:, 1:] - cj[:, :-1]
     diag = (di != 0) & (dj != 0)
     if diag.any():
-        pi, pj = cic[:, :-1], cjc[:, :-1]
-        corner = trav[np.clip(pi + di, 0, h - 1), pj] | trav[pi, np.clip(pj + dj, 0, w - 1)]
-        ok &= ~(diag & ~corner).any(axis=1)
+        r, c = np.nonzero(diag)
+        pi, pj = ci[r, c], cj[r, c]
+        ni = np.minimum(np.maximum(pi + di[r, c], 0), h - 1)
+        nj = np.minimum(np.maximum(pj + dj[r, c], 0), w - 1)
+        bad = ~(trav[ni, pj] | trav[pi, nj])
+        ok[r[bad]] = False
     return ok
 
 
