@@ -293,3 +293,27 @@ def test_a_port_in_use_is_a_clear_open_error(tcp_port: int) -> None:
         with pytest.raises(BusOpenError, match="Address already in use") as info:
             Bus(BusConfig.server(tcp_port))
     assert isinstance(info.value, ValueError)
+
+
+def test_a_restarted_server_process_gets_the_events_it_missed(tcp_port: int) -> None:
+    agent = Bus(BusConfig.agent(tcp_port))
+    try:
+        with Bus(BusConfig.server(tcp_port)) as server:
+            first: list[str] = []
+            server.subscribe("drnav/*/events", lambda rid, m: first.append(m.event))
+            wait_matched(agent, "drnav/sim-0/events", timeout_s=10.0)
+            for i in range(3):
+                agent.publish(
+                    "sim-0", messages.MissionEvent(mission_id="m-1", event=f"e{i}", status="exploring")
+                )
+            assert wait_until(lambda: len(first) == 3, 5.0)
+        # The server is gone (a new session, same port, as after a crash and restart); the mission goes on.
+        for i in range(3, 8):
+            agent.publish("sim-0", messages.MissionEvent(mission_id="m-1", event=f"e{i}", status="exploring"))
+        with Bus(BusConfig.server(tcp_port)) as restarted:
+            again: list[str] = []
+            restarted.subscribe("drnav/*/events", lambda rid, m: again.append(m.event))
+            assert wait_until(lambda: len(again) >= 8, 15.0), again
+            assert again == [f"e{i}" for i in range(8)]
+    finally:
+        agent.close()
