@@ -387,7 +387,7 @@ def report(r: dict) -> None:
     print(
         f"\nexploration ({e['steps']} updates at {e['rate_hz']:g} Hz, map grew {e['growths']}x to {e['final_grid']},"
         f" {e['keyframes']} keyframes, one per {e['keyframe_interval_s']:g} s): delta stream {e['delta_stream_Bps'] / 1e3:.1f} kB/s, full frames "
-        f"{e['full_frames_Bps'] / 1e3:.1f} kB/s, ratio {100 * e['ratio']:.1f}% (goal < 10%); "
+        f"{e['full_frames_Bps'] / 1e3:.1f} kB/s, ratio {100 * e['ratio']:.2f}% (goal < 10%); "
         f"peer grid exact: {e['peer_exact']}"
     )
     print("\n" + json.dumps(r))
