@@ -10,6 +10,7 @@ nothing is left behind.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import os
 import signal
 import socket
@@ -57,6 +58,19 @@ def _port_free(port: int) -> bool:
         except OSError:
             return False
     return True
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: get SIGTERM if the demo itself dies (even by SIGKILL), so nothing is orphaned.
+
+    Best effort: Linux's prctl PR_SET_PDEATHSIG. Some sandboxes accept it but never deliver the signal (the
+    gVisor-style one this was written in does), and other systems lack it; there a SIGKILLed demo can leave
+    its children running. Ctrl-C and SIGTERM always stop them.
+    """
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 class Children:

@@ -77,6 +77,7 @@ def test_demo_serves_and_stops_cleanly_on_sigint(tmp_path):
              str(zport)],
             cwd=REPO, env=_env(), stdout=subprocess.PIPE, stderr=err, text=True, start_new_session=True,
         )  # fmt: skip
+    kids: list[int] = []
     try:
         line = proc.stdout.readline()
         m = re.fullmatch(rf"Dashboard: http://127\.0\.0\.1:{port}/\?token=([A-Za-z0-9_\-]+)\n", line)
@@ -91,7 +92,7 @@ def test_demo_serves_and_stops_cleanly_on_sigint(tmp_path):
             return all(robots.get(f"robot-{k}", {}).get("online") for k in range(2))
 
         wait_for(both_online, 60, what="robot-0 and robot-1 online")
-        kids = _children(proc.pid)
+        kids[:] = _children(proc.pid)
         assert len(kids) == 3  # the server and two agents
         t0 = time.monotonic()
         os.kill(proc.pid, signal.SIGINT)
@@ -106,4 +107,7 @@ def test_demo_serves_and_stops_cleanly_on_sigint(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(5)
+        for k in kids:  # children live in their own process groups: never leave them behind on failure
+            if _alive(k):
+                os.killpg(k, signal.SIGKILL)
         proc.stdout.close()
