@@ -103,7 +103,7 @@ def bench_map(yaml_path: Path, n_pairs: int, seed: int, cold_samples: int, letha
     md = build_map_data(cm, allow_unknown=False, lethal_cost=lethal_cost)
     sizes = np.bincount(md.labels.ravel())[1:]
     big_comp = int(sizes.argmax()) + 1
-    box = md.boxes[big_comp - 1]
+    box = md.box(big_comp)
     comp_mask = md.labels[box] == big_comp
     big = cm.cost.size > 1_000_000
     skel = time_skeletons(cm, comp_mask, big)
