@@ -490,6 +490,8 @@ class Bus:
         if self._closing:
             raise BusClosedError("the bus is closed")
         timeout_s = self.config.request_timeout_s if timeout_s is None else timeout_s
+        if not timeout_s > 0:
+            raise ValueError(f"timeout_s must be positive, got {timeout_s}")
         data = codec.encode(self._stamp(robot_id, key, msg))
         t0 = time.monotonic()
         try:

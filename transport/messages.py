@@ -345,7 +345,7 @@ class MissionEvent(WireMessage):
     detail: Text = Field(default="", description="Human-readable detail of the event.")
     step: int = Field(default=0, ge=0, description="Agent step at which it happened.")
     data: dict[Label, JsonValue] | None = Field(
-        default=None, description="Optional structured extras (JSON)."
+        default=None, max_length=64, description="Optional structured extras (JSON), at most 64 keys."
     )
 
 
