@@ -78,6 +78,8 @@ class NavConfig:
     max_failed_moves: int = 4
     stuck_window_steps: int = 30
     stuck_min_progress_m: float = 0.3
+    candidate_recent_steps: int = 8
+    """An unconfirmed candidate is approached only while it was proposed within this many steps."""
     candidate_pursuit_steps: int = 80
     """Steps a candidate may be the goal in all before it is given up (bounds time on false positives)."""
     candidate_patience_steps: int = 14
@@ -316,7 +318,9 @@ class Navigator:
             self.frontiers.update()
             return Action.ROTATE_LEFT
 
-        cand = self.candidates.best_goal(robot, c.goal_approach_radius_m)
+        cand = self.candidates.best_goal(
+            robot, c.goal_approach_radius_m, self.steps, c.candidate_recent_steps
+        )
         if cand is not None:
             self.status = "verifying" if not cand.confirmed else "exploring"
             act = self._toward_candidate(cand, frame, pose, percep, info)

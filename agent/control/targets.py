@@ -119,11 +119,23 @@ class CandidateSet:
     def live(self) -> list[Candidate]:
         return [c for c in self.items if not c.dropped]
 
-    def best_goal(self, robot_xy_m: tuple[float, float], max_unconfirmed_m: float) -> Candidate | None:
-        """The confirmed candidate nearest the robot, else the nearest unconfirmed one within range."""
+    def best_goal(
+        self,
+        robot_xy_m: tuple[float, float],
+        max_unconfirmed_m: float,
+        step: int = 0,
+        recent_steps: int = 10**9,
+    ) -> Candidate | None:
+        """The confirmed candidate nearest the robot, else the nearest unconfirmed one within range that was
+        proposed in the last ``recent_steps`` steps (a one-off false proposal is not chased for long: a real
+        target keeps being proposed as the robot turns toward it and closes in)."""
         live = self.live()
         conf = [c for c in live if c.confirmed]
         if conf:
             return min(conf, key=lambda c: math.dist(c.xy_m, robot_xy_m))
-        near = [c for c in live if math.dist(c.xy_m, robot_xy_m) <= max_unconfirmed_m]
+        near = [
+            c
+            for c in live
+            if math.dist(c.xy_m, robot_xy_m) <= max_unconfirmed_m and step - c.last_seen_step <= recent_steps
+        ]
         return min(near, key=lambda c: math.dist(c.xy_m, robot_xy_m)) if near else None
