@@ -5,6 +5,7 @@ import { el, eventItem, insertByStamp, proposalItem, statusBadge, timelineFromDe
 
 const $ = (id) => document.getElementById(id);
 const ACTIVE = new Set(["accepted", "exploring", "verifying"]);
+const TERMINAL = new Set(["succeeded", "failed", "canceled", "interrupted"]);
 const S = { me: null, robots: new Map(), selected: null, shown: null, missions: new Map(), stream: null };
 
 function robotState(r) {
@@ -52,11 +53,15 @@ async function showMissionLive(id) {
   if (!id) { tl.replaceChildren(); renderHead(); return; }
   const m = await getMission(id);
   if (S.shown !== id) return;
+  // A live update may have landed while this was loading: a terminal status it brought is never rolled back.
+  const live = S.missions.get(id);
+  if (live && TERMINAL.has(live.status) && !TERMINAL.has(m.status)) Object.assign(m, live, { events: m.events,
+    detections: m.detections, verdicts: m.verdicts });
   S.missions.set(id, m);
   // Items that arrived live while the detail was loading are kept (merged by key and stamp).
-  const live = [...tl.children].filter((n) => n.dataset.mission === id);
+  const liveItems = [...tl.children].filter((n) => n.dataset.mission === id);
   tl.replaceChildren(...timelineFromDetail(m));
-  for (const n of live) insertByStamp(tl, n);
+  for (const n of liveItems) insertByStamp(tl, n);
   renderHead();
 }
 
@@ -87,7 +92,10 @@ function onRobot(r) {
 }
 
 function onMission({ mission, event }) {
-  S.missions.set(mission.id, { ...(S.missions.get(mission.id) || {}), ...mission });
+  const known = S.missions.get(mission.id);
+  if (!(known && TERMINAL.has(known.status) && !TERMINAL.has(mission.status))) {
+    S.missions.set(mission.id, { ...(known || {}), ...mission });
+  }
   if (mission.robot_id !== S.selected) return;
   if (mission.id !== S.shown) {
     if (ACTIVE.has(mission.status)) showMissionLive(mission.id);
@@ -111,7 +119,13 @@ function connect() {
   const es = new EventSource("/api/v1/events");
   S.stream = es;
   const conn = $("conn");
-  es.onopen = () => { conn.textContent = "live"; conn.className = "conn up"; };
+  let opened = false;
+  es.onopen = () => {
+    conn.textContent = "live"; conn.className = "conn up";
+    // After a reconnect, whatever happened meanwhile is reloaded from the store.
+    if (opened && S.shown) showMissionLive(S.shown);
+    opened = true;
+  };
   es.onerror = () => { conn.textContent = "reconnecting…"; conn.className = "conn down"; };
   const on = (kind, fn) => es.addEventListener(kind, (e) => { try { fn(JSON.parse(e.data)); } catch (err) { console.error(kind, err); } });
   on("robot", onRobot);
