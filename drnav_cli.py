@@ -17,6 +17,7 @@ import importlib
 import importlib.util
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 # name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -38,17 +39,31 @@ class OneLineErrorParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _module_exists(module: str) -> bool:
+    """Whether ``module`` is installed, found on disk without importing its parent packages.
+
+    ``importlib.util.find_spec("server.demo")`` would import ``server`` first; keeping discovery import-free keeps
+    ``drnav schemas`` fast and immune to a broken sibling package.
+    """
+    top, *rest = module.split(".")
+    try:
+        spec = importlib.util.find_spec(top)
+    except (ImportError, ValueError):
+        return False
+    if spec is None:
+        return False
+    if not rest:
+        return True
+    for location in spec.submodule_search_locations or []:
+        base = Path(location).joinpath(*rest)
+        if base.with_suffix(".py").is_file() or (base / "__init__.py").is_file():
+            return True
+    return False
+
+
 def available() -> dict[str, tuple[str, str]]:
     """The subcommands whose module is present in this installation."""
-    out = {}
-    for name, (module, help_) in SUBCOMMANDS.items():
-        try:
-            found = importlib.util.find_spec(module) is not None
-        except ModuleNotFoundError:
-            found = False
-        if found:
-            out[name] = (module, help_)
-    return out
+    return {name: entry for name, entry in SUBCOMMANDS.items() if _module_exists(entry[0])}
 
 
 def _usage(cmds: dict[str, tuple[str, str]]) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import types
 
 import pytest
 from pydantic import ValidationError
@@ -174,18 +175,12 @@ def test_jpeg_helpers_round_trip_and_reject_bad_input() -> None:
 def test_package_exports_what_all_claims() -> None:
     for name in transport.__all__:
         assert hasattr(transport, name), name
-    public = {n for n in vars(transport) if not n.startswith("_") and n != "annotations"}
-    modules = {
-        "bus",
-        "codec",
-        "config",
-        "delivery",
-        "errors",
-        "follow",
-        "keys",
-        "mapstream",
-        "messages",
-        "qos",
-        "stats",
+    # Submodules become package attributes once anything imports them (the CLI modules included), so compare
+    # the non-module names only.
+    public = {
+        n
+        for n, v in vars(transport).items()
+        if not n.startswith("_") and n != "annotations" and not isinstance(v, types.ModuleType)
     }
-    assert public - modules == set(transport.__all__) - {"codec", "keys", "messages"}
+    exported_modules = {n for n in transport.__all__ if isinstance(getattr(transport, n), types.ModuleType)}
+    assert public == set(transport.__all__) - exported_modules
