@@ -18,7 +18,7 @@ import pytest
 
 from tests.conftest import free_tcp_port
 from transport import Bus, BusConfig, keys
-from transport.messages import CancelRequest, EStopRequest, MissionRequest
+from transport.messages import CancelRequest, EStopRequest, MissionRequest, SnapshotRequest
 
 REPO = Path(__file__).resolve().parents[2]
 RID = "agent-t"
@@ -120,7 +120,15 @@ def test_goal_runs_to_success_with_events_and_telemetry(agent):
         topics = set(watch.topics)
         first = next(m for _, m in watch.events if m.mission_id == "m-ok")
     assert first.target == "EspressoMachine"
-    assert {"RobotState", "MapUpdate", "CameraFrame", "Path", "MissionEvent"} <= topics, topics
+    assert {
+        "RobotState",
+        "MapUpdate",
+        "CameraFrame",
+        "Path",
+        "MissionEvent",
+        "Detections",
+        "Verdicts",
+    } <= topics, topics
     # the robot is free again: a second goal is accepted
     rep2 = bus.request(RID, "goal", MissionRequest(mission_id="m-2", target="mug"), timeout_s=5)
     assert rep2.accepted
@@ -142,6 +150,8 @@ def test_bad_goal_gets_a_clear_refusal(agent):
     assert "flux capacitor" in rep.reason and "known categories" in rep.reason
     rep = bus.request(RID, "cancel", CancelRequest(mission_id=None), timeout_s=5)
     assert not rep.canceled and "no mission" in rep.reason
+    snap = bus.request(RID, "snapshot", SnapshotRequest(), timeout_s=5)
+    assert snap.state is not None and snap.state.mode in ("idle", "stopped") and not snap.state.estop
 
 
 def test_cancel_and_busy(agent):
