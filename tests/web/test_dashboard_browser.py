@@ -48,6 +48,7 @@ def test_operator_runs_a_mission_from_the_dashboard(browser, live_server, robot,
         # The 3D view loaded inside the dashboard (viser's canvas, through the authenticated relay).
         frame = page.frame_locator("#viser")
         frame.locator("canvas").first.wait_for(timeout=20_000)
+        frame.get_by_role("button", name="Find").wait_for(timeout=30_000)  # the operator's panel
 
         # The always-visible E-STOP stops the robot; the UI shows it and a new goal is refused.
         page.click("#estop-all")
@@ -75,6 +76,11 @@ def test_viewer_sees_no_commands_and_signed_out_sees_sign_in(browser, live_serve
         assert page.locator("#mission-form").is_hidden()
         assert page.locator("#estop-all").is_hidden()
         assert "viewer" in page.locator("#whoami").inner_text()
+        # The 3D view's panel is read-only for a viewer: status, no command buttons.
+        frame = page.frame_locator("#viser")
+        frame.get_by_text("viewer (read-only)").wait_for(timeout=30_000)
+        assert frame.get_by_role("button", name="Find").count() == 0
+        assert frame.get_by_role("button", name="E-STOP").count() == 0
         page.screenshot(path=str(tmp_path / "viewer.png"))
     finally:
         ctx.close()
