@@ -36,6 +36,8 @@ from agent.mapping import (
     FrontierTracker,
     MapConfig,
     SemanticMap,
+    box_pixels,
+    foreground_points,
     to_costmap,
 )
 from agent.perception import Detection, PerceptionStep, Prompts, TargetSpec, VerdictKind
@@ -297,8 +299,6 @@ class Navigator:
 
     @staticmethod
     def _median_z(d: Detection, depth: np.ndarray, intr: Any, cam: Any) -> float:
-        from agent.mapping import box_pixels, foreground_points
-
         v, u = box_pixels(d.box_xyxy, intr, 3, d.mask)
         pts = foreground_points(depth, v, u, intr, cam, masked=d.mask is not None)
         return float(np.median(pts[:, 2])) if pts.shape[0] else 0.5
