@@ -150,6 +150,8 @@ class SceneView:
         """Optional callable(robot_id) that asks a robot for a map keyframe (set by the app)."""
         self.renders = 0
         self.render_errors = 0
+        # Dark to match the dashboard; no share button (it would reach out to viser's public share relay).
+        server.gui.configure_theme(dark_mode=True, show_logo=False, show_share_button=False)
         server.scene.set_up_direction("+z")
         server.initial_camera.up = (0.0, 0.0, 1.0)
         server.initial_camera.position = (-5.0, -5.0, 8.0)
