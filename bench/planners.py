@@ -31,7 +31,13 @@ from agent.planning import Costmap, get_planner, load_map_yaml  # noqa: E402
 from agent.planning.metrics import clearance_field_m, path_stats  # noqa: E402
 from agent.planning.query import build_map_data  # noqa: E402
 
-PLANNERS = ("fmm", "medial-axis", "grid")  # fmm first: its geodesic is every planner's length reference
+# (label, registry name, extra config); fmm first: its geodesic is every planner's length reference
+PLANNERS = (
+    ("fmm", "fmm", {}),
+    ("medial-axis", "medial-axis", {}),
+    ("ma-trim1m", "medial-axis", {"trim_ends_m": 1.0}),  # the end-trimming deviation, for comparison
+    ("grid", "grid", {}),
+)
 MIN_SEPARATION_M = 3.0
 
 
@@ -124,17 +130,17 @@ def bench_map(yaml_path: Path, n_pairs: int, seed: int, cold_samples: int, letha
         "skeleton_full_map_ms": skel_full_ms,
         "planners": {},
     }
-    for name in PLANNERS:
+    for name, reg_name, extra in PLANNERS:
         # cold: a fresh planner per query (every cache empty); a few pairs suffice, it is the same work each time
         cold = []
         cold_skel = []  # skeletonize's share of each cold medial-axis query, timed inside the same call
         for s, g in pairs[:cold_samples]:
-            p = get_planner(name, **cfg)
+            p = get_planner(reg_name, **cfg, **extra)
             r = p.plan(cm, s, g)
             cold.append(r.time_ms)
             if "skeleton_ms" in r.extras and r.extras["skeleton_ms"] > 0:
                 cold_skel.append(r.time_ms / float(r.extras["skeleton_ms"]))
-        planner = get_planner(name, **cfg)
+        planner = get_planner(reg_name, **cfg, **extra)
         planner.plan(cm, *pairs[0])  # build the map-level caches
         rows = []
         for (s, g), gd in zip(pairs, geo, strict=True):

@@ -62,6 +62,11 @@ class MedialAxisConfig:
     smooth_window_cells: int = 6
     """Straighten the skeleton staircase by keeping every n-th skeleton cell where the shortcut is clear
     (0 or 1 = keep every cell). Small strides keep the path on the medial axis."""
+    trim_ends_m: float = 0.0
+    """Deviation from the paper, off by default: drop skeleton cells at the start (goal) end of the chain, up to
+    this far along it, when the start (goal) sees a later (earlier) chain cell directly, so the path does not
+    walk back to the nearest skeleton cell before heading off. 1.0 m cuts the mean length ratio by 0.05-0.1
+    for a few percent of clearance (docs/planners.md)."""
     max_entry_candidates: int = 4096
     """Nearest skeleton cells tried for p_entry / p_exit before giving up."""
     cache_size: int = 4
@@ -198,6 +203,25 @@ def _grid_link(
     return int(nodes[k]), string_pull(md.trav, uv)
 
 
+def _trim_ends(
+    trav: np.ndarray, chain_uv: np.ndarray, start_uv: np.ndarray | None, goal_uv: np.ndarray | None, k: int
+) -> np.ndarray:
+    """Cut the chain's ends where the start (goal) sees a cell further along (earlier) within ``k`` cells."""
+    lo, hi = 0, len(chain_uv) - 1
+    if start_uv is not None:
+        cand = np.arange(1, min(k, hi) + 1)
+        vis = segments_clear(trav, np.repeat(start_uv[None, :], len(cand), axis=0), chain_uv[cand])
+        if vis.any():
+            lo = int(cand[np.flatnonzero(vis)[-1]])
+    if goal_uv is not None:
+        cand = np.arange(max(lo, hi - k), hi)
+        if len(cand):
+            vis = segments_clear(trav, chain_uv[cand], np.repeat(goal_uv[None, :], len(cand), axis=0))
+            if vis.any():
+                hi = int(cand[np.flatnonzero(vis)[0]])
+    return chain_uv[lo : hi + 1]
+
+
 class MedialAxisPlanner:
     """Paths along the skeleton of the free space: as far from obstacles as the map allows."""
 
@@ -211,6 +235,8 @@ class MedialAxisPlanner:
             or self.config.max_entry_candidates < 1
         ):
             raise ValueError("straight_line_m and cost_weight must be >= 0, max_entry_candidates >= 1")
+        if self.config.trim_ends_m < 0:
+            raise ValueError(f"trim_ends_m must be >= 0, got {self.config.trim_ends_m}")
         self._maps: VersionCache[MapData] = VersionCache(2)
         self._skels: VersionCache[SkeletonGraph] = VersionCache(self.config.cache_size)
         self._trees: VersionCache[_Tree] = VersionCache(self.config.tree_cache_size)
@@ -310,6 +336,15 @@ class MedialAxisPlanner:
                 )
             chain.append(cur)
         skel_uv = sg.node_ij[np.asarray(chain)][:, ::-1] + 0.5
+        trim_cells = int(round(cfg.trim_ends_m / costmap.res_m))
+        if trim_cells > 0 and len(skel_uv) > 2:
+            skel_uv = _trim_ends(
+                md.known_trav,
+                skel_uv,
+                q.start_uv if head is None else None,
+                target_uv if tail is None else None,
+                cfg.trim_ends_cells,
+            )
         skel_uv = smooth_chain(md.known_trav, skel_uv, cfg.smooth_window_cells)
         uv = np.concatenate(
             [

@@ -53,8 +53,9 @@ def test_paths_are_traversable_and_connected(seed: int, unknown: bool, pick: int
     # random points inside the chosen cells, not just their centres
     start = tuple(np.asarray(cm.cell_to_world(*a)) + rng.uniform(-0.045, 0.045, 2))
     goal = tuple(np.asarray(cm.cell_to_world(*b)) + rng.uniform(-0.045, 0.045, 2))
-    for name in PLANNER_NAMES:
-        res = get_planner(name, lethal_cost=lethal_cost).plan(cm, start, goal)
+    variants = [(name, {}) for name in PLANNER_NAMES] + [("medial-axis", {"trim_ends_m": 0.5})]
+    for name, extra in variants:
+        res = get_planner(name, lethal_cost=lethal_cost, **extra).plan(cm, start, goal)
         assert res.ok, (name, res.status, res.reason)
         assert res.planner == name and res.status is PlanStatus.OK
         assert_valid_path(cm, res.path_xy_m, start, goal, lethal_cost=lethal_cost)
