@@ -74,7 +74,7 @@ class FakeAgent:
 
     def on_goal(self, req):
         if self.args.hang_goals:
-            time.sleep(30)
+            time.sleep(3.0)  # longer than the server's timeout in the tests, short enough to shut down quickly
         with self.lock:
             if self.estop:
                 return MissionReply(accepted=False, code="estopped", reason="e-stop engaged")
