@@ -343,7 +343,7 @@ class MedialAxisPlanner:
                 skel_uv,
                 q.start_uv if head is None else None,
                 target_uv if tail is None else None,
-                cfg.trim_ends_cells,
+                trim_cells,
             )
         skel_uv = smooth_chain(md.known_trav, skel_uv, cfg.smooth_window_cells)
         uv = np.concatenate(
