@@ -4,7 +4,8 @@ A step between cells a and b costs ``length * (penalty_a + penalty_b) / 2`` with
 cost / 252`` (``unknown_penalty`` in unknown cells). Cells outside the start's 4-connected component are
 impassable, so the search agrees with the other planners on connectivity. The cumulative-cost field from the
 goal is cached per (map version, goal cells); a warm query is a traceback. The path is the raw cell chain
-(no smoothing), as a grid planner gives it."""
+(no smoothing), as a grid planner gives it. MCP has no corner rule: inside the component it may step diagonally
+between two blocked cells (see docs/planners.md)."""
 
 from __future__ import annotations
 
