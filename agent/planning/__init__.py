@@ -15,6 +15,7 @@ from agent.planning.fmm import FMMConfig, FMMPlanner
 from agent.planning.grid import GridConfig, GridPlanner
 from agent.planning.map_io import MapFileInfo, MapFormatError, OccupancyMap, load_map_yaml, save_map_yaml
 from agent.planning.medial_axis import MedialAxisConfig, MedialAxisPlanner
+from agent.planning.metrics import PathStats, clearance_field_m, path_stats
 from agent.planning.registry import PLANNERS, get_planner, register_planner
 from agent.planning.result import Planner, PlanResult, PlanStatus, path_length_m
 
@@ -38,12 +39,15 @@ __all__ = [
     "MedialAxisConfig",
     "MedialAxisPlanner",
     "OccupancyMap",
+    "PathStats",
     "PlanResult",
     "PlanStatus",
     "Planner",
     "get_planner",
     "inflate",
     "inflation_cost",
+    "clearance_field_m",
+    "path_stats",
     "load_map_yaml",
     "path_length_m",
     "register_planner",
