@@ -32,7 +32,7 @@ import zenoh.ext as zext
 
 from transport import codec, keys, messages
 from transport.config import BusConfig, short_error
-from transport.delivery import BusHandle, Worker
+from transport.delivery import BusHandle, Worker, current_worker, in_inline_delivery
 from transport.errors import BusClosedError, BusOpenError, BusTimeoutError, NoResponderError, RemoteError
 from transport.mapstream import MapTileCache
 from transport.messages import WireMessage
@@ -154,6 +154,14 @@ class Bus:
             publishers, self._publishers = list(self._publishers.values()), {}
             publishers += list(self._latest_qbls.values())
             self._latest_qbls = {}
+        if in_inline_delivery():  # called from a callback on a Zenoh link thread: finish elsewhere
+            threading.Thread(
+                target=self._release, args=(handles, publishers), name="drnav-close", daemon=True
+            ).start()
+            return
+        self._release(handles, publishers)
+
+    def _release(self, handles: list[BusHandle], publishers: list[Any]) -> None:
         for h in reversed(handles):
             h.close()
         for pub in publishers:
@@ -489,6 +497,9 @@ class Bus:
             raise TypeError(f"{name!r} takes a {req_cls.__name__}, got {type(msg).__name__}")
         if self._closing:
             raise BusClosedError("the bus is closed")
+        worker = current_worker()
+        if worker is not None:  # a subscription callback that waits on the bus must not run on a link thread
+            worker.never_inline()
         timeout_s = self.config.request_timeout_s if timeout_s is None else timeout_s
         if not timeout_s > 0:
             raise ValueError(f"timeout_s must be positive, got {timeout_s}")
@@ -539,7 +550,7 @@ class Bus:
                 self._stats.callback_error()
                 log.exception("liveliness callback raised")
 
-        worker = Worker(f"drnav-alive:{key_expr}", 1 << 30, deliver, lambda _item: None)
+        worker = Worker(f"drnav-alive:{key_expr}", 1 << 30, deliver, lambda _item: None, inline=False)
 
         def on_sample(sample: zenoh.Sample) -> None:
             if worker.closing:

@@ -1,0 +1,104 @@
+"""The inline fast path of subscription delivery keeps the guarantees of the worker thread."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from tests.transport._helpers import bus_pair, wait_until
+from transport import messages
+from transport.delivery import Worker
+
+
+def _state(i: int) -> messages.RobotState:
+    return messages.RobotState(x_m=0.0, y_m=0.0, yaw_rad=0.0, step=i)
+
+
+def test_fast_callback_goes_inline_in_order(tcp_port: int) -> None:
+    got: list[tuple[int, str]] = []
+    with bus_pair(tcp_port) as (server, agent):
+        server.subscribe(
+            "drnav/sim-0/state",
+            lambda rid, m: got.append((m.step, threading.current_thread().name)),
+            history=False,
+        )
+        assert wait_until(lambda: bool(agent.publish("sim-0", _state(0))) and bool(got), 5.0)
+        n0 = len(got)
+        for i in range(1, 101):
+            agent.publish("sim-0", _state(i))
+            time.sleep(0.001)
+        assert wait_until(lambda: got and got[-1][0] == 100, 5.0)
+    steps = [s for s, _ in got[n0:]]
+    assert steps == sorted(steps) and len(set(steps)) == len(steps)
+    assert any(not name.startswith("drnav-sub") for _, name in got), "never delivered inline"
+
+
+def test_request_from_a_callback_that_went_inline_does_not_deadlock(tcp_port: int) -> None:
+    replies: list[float] = []
+
+    def on_state(rid: str, msg: messages.WireMessage) -> None:
+        assert isinstance(msg, messages.RobotState)
+        if msg.step == 60:  # well after probation: this callback runs inline on a Zenoh thread by now
+            t0 = time.monotonic()
+            rep = server.request("sim-0", "estop", messages.EStopRequest(engage=True), timeout_s=2.0)
+            assert rep.estop
+            replies.append(time.monotonic() - t0)
+
+    with bus_pair(tcp_port) as (server, agent):
+        agent.serve("sim-0", "estop", lambda req: messages.EStopReply(estop=req.engage))
+        seen: list[int] = []
+        server.subscribe(
+            "drnav/sim-0/state", lambda rid, m: (seen.append(m.step), on_state(rid, m)), history=False
+        )
+        assert wait_until(lambda: bool(agent.publish("sim-0", _state(0))) and bool(seen), 5.0)
+        for i in range(1, 80):
+            agent.publish("sim-0", _state(i))
+            time.sleep(0.001)
+        assert wait_until(lambda: bool(replies), 5.0)
+    assert replies[0] < 1.0, f"request from a callback took {replies[0]:.2f} s"
+
+
+def test_close_from_inside_an_inline_callback(tcp_port: int) -> None:
+    got: list[int] = []
+    with bus_pair(tcp_port) as (server, agent):
+        holder: dict[str, object] = {}
+
+        def cb(rid: str, msg: messages.WireMessage) -> None:
+            assert isinstance(msg, messages.RobotState)
+            got.append(msg.step)
+            if msg.step == 50:
+                holder["sub"].close()  # type: ignore[attr-defined]
+
+        holder["sub"] = server.subscribe("drnav/sim-0/state", cb, history=False)
+        assert wait_until(lambda: bool(agent.publish("sim-0", _state(0))) and bool(got), 5.0)
+        for i in range(1, 80):
+            agent.publish("sim-0", _state(i))
+            time.sleep(0.001)
+        time.sleep(0.3)
+        assert got[-1] == 50
+        server.close()  # returns promptly
+    assert server.closed
+
+
+def test_slow_callback_is_moved_back_to_the_thread() -> None:
+    names: list[str] = []
+    delay = [0.0]
+
+    def handle(item: int) -> None:
+        names.append(threading.current_thread().name)
+        time.sleep(delay[0])
+
+    w = Worker("drnav-sub:test", 8, handle, lambda item: None)
+    try:
+        for i in range(Worker.PROBATION + 5):
+            w.push(i, droppable=True)
+            assert wait_until(lambda n=i + 1: len(names) == n, 2.0)
+        assert names[-1] == threading.current_thread().name  # went inline
+        delay[0] = 2 * Worker.INLINE_MAX_S
+        w.push(99, droppable=True)  # inline, but slow
+        delay[0] = 0.0
+        w.push(100, droppable=True)
+        assert wait_until(lambda: len(names) == Worker.PROBATION + 7, 2.0)
+        assert names[-1] == "drnav-sub:test"  # back on the worker thread
+    finally:
+        w.stop(1.0)
