@@ -92,6 +92,24 @@ def _close_at_exit(bus: Bus) -> None:
         atexit.register(hook)
 
 
+def _with_header(msg: WireMessage, robot_id: str, seq: int) -> WireMessage:
+    """``msg.model_copy(update={"robot_id": ..., "seq": ...})``, about 1 µs faster: the same shallow copy
+    (both values were validated by the caller), without model_copy's generic update handling."""
+    cls = type(msg)
+    sent = cls.__new__(cls)
+    values = msg.__dict__.copy()
+    values["robot_id"] = robot_id
+    values["seq"] = seq
+    object.__setattr__(sent, "__dict__", values)
+    object.__setattr__(sent, "__pydantic_fields_set__", msg.__pydantic_fields_set__ | _HEADER_FIELDS)
+    object.__setattr__(sent, "__pydantic_extra__", None)  # extra="forbid": never any
+    object.__setattr__(sent, "__pydantic_private__", None)  # no private attributes on wire messages
+    return sent
+
+
+_HEADER_FIELDS = frozenset({"robot_id", "seq"})
+
+
 @dataclass
 class _Route:
     """Everything publish() needs for one (robot, message type), resolved once."""
@@ -245,7 +263,7 @@ class Bus:
         with self._lock:
             seq = msg.seq or self._seq.get(key, 0) + 1
             self._seq[key] = max(seq, self._seq.get(key, 0))
-        return msg.model_copy(update={"robot_id": robot_id, "seq": seq})
+        return _with_header(msg, robot_id, seq)
 
     def _route(self, robot_id: str, cls: type[WireMessage]) -> _Route:
         """Validate once per (robot, message type) and keep what publishing there needs."""
@@ -280,7 +298,7 @@ class Bus:
         with route.lock:
             seq = msg.seq or route.seq + 1
             route.seq = max(route.seq, seq)
-            sent = msg.model_copy(update={"robot_id": robot_id, "seq": seq})
+            sent = _with_header(msg, robot_id, seq)
             data = codec.encode(sent)
             if len(data) > self.config.max_payload_bytes:
                 raise ValueError(f"{type(msg).__name__} of {len(data)} bytes exceeds max_payload_bytes")

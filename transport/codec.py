@@ -37,6 +37,7 @@ DEFAULT_MAX_BYTES = 64 * 1024 * 1024
 """Largest frame ``decode`` accepts by default, bytes."""
 
 _LEN = struct.Struct(">I")
+_NO_BLOBS = _LEN.pack(0)
 
 DecodeReason = Literal["oversized", "not_frame", "bad_json", "unknown_schema", "invalid"]
 
@@ -63,6 +64,10 @@ def pack_frame(schema: str, header: bytes, blobs: Sequence[bytes] = ()) -> bytes
     )
 
 
+_PREFIX: dict[str, bytes] = {}
+"""Schema -> the constant start of its frames (magic, schema length, schema), built once per type."""
+
+
 def encode(msg: WireMessage) -> bytes:
     """Serialise a message to one frame: JSON header, then its ``bytes`` fields as raw blobs."""
     cls = type(msg)
@@ -70,7 +75,12 @@ def encode(msg: WireMessage) -> bytes:
         raise TypeError(f"expected a drnav wire message, got {cls.__name__}")
     blobs: list[bytes] = []
     head = msg.model_dump_json(by_alias=True, context={BLOBS: blobs}).encode("utf-8")
-    return pack_frame(cls.SCHEMA, head, blobs)
+    if blobs:
+        return pack_frame(cls.SCHEMA, head, blobs)
+    prefix = _PREFIX.get(cls.SCHEMA)
+    if prefix is None:
+        prefix = _PREFIX[cls.SCHEMA] = pack_frame(cls.SCHEMA, b"")[:-8]
+    return b"".join((prefix, _LEN.pack(len(head)), head, _NO_BLOBS))
 
 
 def split_frame(payload: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[str, bytes, list[bytes]]:

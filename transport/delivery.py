@@ -157,7 +157,8 @@ class Worker:
             with self._cond:
                 self._busy = False
                 self._fast = self._fast + 1 if dt <= self.INLINE_MAX_S else 0
-                self._cond.notify_all()  # the thread may have items waiting; stop() may wait for us
+                if self._items or self.closing:  # the thread has work waiting for us, or stop() waits
+                    self._cond.notify_all()  # (never otherwise: it would wake the idle thread every message)
 
     def _run(self) -> None:
         while True:

@@ -102,3 +102,20 @@ def test_slow_callback_is_moved_back_to_the_thread() -> None:
         assert names[-1] == "drnav-sub:test"  # back on the worker thread
     finally:
         w.stop(1.0)
+
+
+def test_publish_returns_a_copy_with_the_header_filled_in(tcp_port: int) -> None:
+    got: list[messages.WireMessage] = []
+    with bus_pair(tcp_port) as (server, agent):
+        server.subscribe("drnav/sim-0/frontiers", lambda rid, m: got.append(m), history=False)
+        fr = messages.Frontiers(frontiers=[messages.Frontier(x_m=1.0, y_m=2.0, size_cells=3, score=0.5)])
+        assert wait_until(lambda: bool(agent.publish("sim-0", fr)) and bool(got), 5.0)
+        sent = agent.publish("sim-0", fr)
+        assert sent is not None and sent is not fr
+        assert fr.seq == 0 and fr.robot_id == ""  # the caller's message is untouched
+        assert sent == fr.model_copy(update={"robot_id": "sim-0", "seq": sent.seq})
+        assert sent.model_fields_set == fr.model_fields_set | {"robot_id", "seq"}
+        assert wait_until(lambda: got[-1].seq == sent.seq, 5.0)
+        assert got[-1] == sent
+        sent.seq = 99  # still a normal, assignable model
+        assert sent.seq == 99
