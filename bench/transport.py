@@ -322,7 +322,7 @@ def bench_exploration(bus: Bus, echo: Echo, steps: int, rate_hz: float = 5.0) ->
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
-    ap.add_argument("--quick", action="store_true", help="fewer repetitions (about 20 s)")
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions (a few seconds)")
     ap.add_argument("--json", type=Path, help="also write the JSON results here")
     args = ap.parse_args()
     if args.child is not None:

@@ -2,8 +2,9 @@
 
 - ``publish(robot_id, msg)`` sends on ``drnav/<robot_id>/<topic>`` with the topic's QoS (``transport.qos``).
   The bus numbers ``seq`` per key when the message leaves it at 0 and fills in ``robot_id``.
-- ``subscribe(key_expr, callback)`` delivers ``callback(robot_id, msg)`` on one worker thread per
-  subscription, behind a bounded queue that drops the oldest telemetry. MissionEvents are never dropped from
+- ``subscribe(key_expr, callback)`` delivers ``callback(robot_id, msg)`` through one worker thread per
+  subscription, behind a bounded queue that drops the oldest telemetry (a callback that has proved fast runs
+  inline on the Zenoh thread while nothing is queued: ``transport.delivery.Worker``). MissionEvents are never dropped from
   the queue; subscriptions that can match events use Zenoh's advanced subscriber (history from the
   publishers' caches for late joiners and restarted servers, miss detection with recovery). With history, a
   subscriber also gets each robot's latest state, answered by the publishing bus.
@@ -42,7 +43,8 @@ from transport.stats import BusStats, LogLimiter, StatsRecorder
 log = logging.getLogger(__name__)
 
 MessageCallback = Callable[[str, WireMessage], None]
-"""``callback(robot_id, msg)``, called on the subscription's worker thread."""
+"""``callback(robot_id, msg)``, called on the subscription's worker thread, or inline on the Zenoh thread
+when it has proved fast and nothing is queued; never two at once for one subscription, always in order."""
 AliveCallback = Callable[[str, bool], None]
 """``callback(robot_id, alive)``, called on the watcher's worker thread."""
 QueryHandler = Callable[[Any], WireMessage]
@@ -585,6 +587,9 @@ class Bus:
 
     def alive_robots(self, timeout_s: float = 1.0) -> list[str]:
         """Robot ids whose liveliness token is currently up (a liveliness query)."""
+        worker = current_worker()
+        if worker is not None:  # a callback that waits on the bus must not run on a link thread
+            worker.never_inline()
         out = []
         for reply in self._session.liveliness().get(keys.ALL_ALIVE, timeout=timeout_s):
             if reply.ok is not None:
