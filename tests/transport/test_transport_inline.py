@@ -119,3 +119,19 @@ def test_publish_returns_a_copy_with_the_header_filled_in(tcp_port: int) -> None
         assert got[-1] == sent
         sent.seq = 99  # still a normal, assignable model
         assert sent.seq == 99
+
+
+def test_callback_publishing_to_its_own_key_in_process_neither_recurses_nor_deadlocks(tcp_port: int) -> None:
+    steps: list[int] = []
+    with bus_pair(tcp_port) as (server, _agent):
+
+        def cb(rid: str, msg: messages.WireMessage) -> None:
+            assert isinstance(msg, messages.RobotState)
+            steps.append(msg.step)
+            if msg.step < 200:  # the session delivers its own put at once: same key, same subscription
+                server.publish("sim-0", _state(msg.step + 1))
+
+        server.subscribe("drnav/sim-0/state", cb, history=False)
+        server.publish("sim-0", _state(0))
+        assert wait_until(lambda: len(steps) == 201, 5.0), len(steps)
+    assert steps == list(range(201))
