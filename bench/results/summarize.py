@@ -1,0 +1,165 @@
+"""Markdown tables from the results runner's summary.json files (prints to stdout)."""
+
+import json
+import sys
+from pathlib import Path
+
+R = Path(__file__).parent / "runs"
+METHODS = ["fbe", "esc", "doubly-right", "doubly-right-mv", "oracle-perception"]
+SPLITS = [
+    "uncommon",
+    "appearance",
+    "appearance-distract",
+    "spatial",
+    "spatial-distract",
+    "hidden",
+    "hidden-distract",
+]
+
+
+def load(p):
+    f = R / p / "summary.json"
+    return json.loads(f.read_text()) if f.exists() else None
+
+
+def ci(s, k):
+    lo, hi = s[k + "_ci95"]
+    return f"{100 * s[k]:.1f} ({100 * lo:.1f}–{100 * hi:.1f})"
+
+
+print(
+    "### RoboTHOR-style\n\n| method | episodes | SR % (95% CI) | SPL % (95% CI) | SoftSPL % | DTG m | mean steps |\n|---|---:|---|---|---:|---:|---:|"
+)
+for m in METHODS:
+    s = load(f"robothor/{m}")
+    if s:
+        print(
+            f"| `{m}` | {s['episodes']} | {ci(s, 'sr')} | {ci(s, 'spl')} | {100 * s['soft_spl']:.1f} | {s['dtg_m']:.2f} | {s.get('mean_steps', float('nan')):.0f} |"
+        )
+
+print("\n### PASTURE-style: SR % per split (episodes per split in brackets)\n")
+print("| method | " + " | ".join(SPLITS) + " | avg SR | avg SPL |\n|---|" + "---:|" * (len(SPLITS) + 2))
+for m in METHODS:
+    row, srs, spls = [], [], []
+    for sp in SPLITS:
+        s = load(f"pasture-{sp}/{m}")
+        if s:
+            row.append(f"{100 * s['sr']:.0f} [{s['episodes']}]")
+            srs.append(s["sr"])
+            spls.append(s["spl"])
+        else:
+            row.append("–")
+    avg = f"{100 * sum(srs) / len(srs):.1f}" if srs else "–"
+    avgs = f"{100 * sum(spls) / len(spls):.1f}" if spls else "–"
+    print(f"| `{m}` | " + " | ".join(row) + f" | {avg} | {avgs} |")
+print("\n(95% intervals per split)\n")
+for m in METHODS:
+    parts = []
+    for sp in SPLITS:
+        s = load(f"pasture-{sp}/{m}")
+        if s:
+            parts.append(f"{sp} {ci(s, 'sr')}")
+    if parts:
+        print(f"- `{m}`: " + "; ".join(parts))
+
+sys.path.insert(0, str(R.parents[2]))  # the repo root, so this runs as a plain script
+from agent.sim.metrics import bootstrap_interval, wilson_interval  # noqa: E402
+
+
+def subset(path, n):
+    """SR and SPL with 95% intervals over episodes 0..n-1 of a run (the same episodes as a shorter run)."""
+    f = R / path / "episodes.jsonl"
+    if not f.exists():
+        return None
+    recs = [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
+    recs = [r for r in recs if r.get("status") == "ok" and r["index"] < n]
+    if not recs:
+        return None
+    k = sum(r["success"] for r in recs)
+    lo, hi = wilson_interval(k, len(recs))
+    spls = [r["spl"] for r in recs]
+    slo, shi = bootstrap_interval(spls)
+    return (
+        f"{len(recs)} | {100 * k / len(recs):.1f} ({100 * lo:.1f}–{100 * hi:.1f}) | "
+        f"{100 * sum(spls) / len(spls):.1f} ({100 * slo:.1f}–{100 * shi:.1f}) | {sum(r['steps'] for r in recs) / len(recs):.0f}"
+    )
+
+
+print(
+    "\n### Validator-quality sweep (RoboTHOR-style, the same episodes for every row)\n\n| profile | method | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
+)
+for p in ["weak-validator", "glip-like", "strong-validator", "perfect"]:
+    for m in ["esc", "doubly-right"]:
+        sw = load(f"sweep-{p}/{m}") if p != "glip-like" else None
+        n = sw["episodes"] if sw else 20
+        row = subset(f"robothor/{m}" if p == "glip-like" else f"sweep-{p}/{m}", n)
+        if row:
+            print(f"| {p} | `{m}` | {row} |")
+
+print(
+    "\n### Shuffled-priors control (RoboTHOR-style)\n\n| method | world | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
+)
+for m in ["fbe", "esc", "doubly-right"]:
+    sh = load(f"shuffled/{m}")
+    n = sh["episodes"] if sh else 20
+    for w, p in [("default", f"robothor/{m}"), ("shuffled", f"shuffled/{m}")]:
+        row = subset(p, n)
+        if row:
+            print(f"| `{m}` | {w} | {row} |")
+
+
+def claims(path):
+    f = R / path / "episodes.jsonl"
+    if not f.exists():
+        return None
+    recs = [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
+    recs = [r for r in recs if r.get("status") == "ok"]
+    n = len(recs)
+    claimed = [r for r in recs if r["stopped"] and r["info"].get("nav_status") == "succeeded"]
+    gave_up = [r for r in recs if r["stopped"] and r["info"].get("nav_status") != "succeeded"]
+    right = sum(r["success"] for r in claimed)
+    return (
+        f"{n} | {100 * len(claimed) / n:.0f} | {100 * right / max(1, len(claimed)):.0f} | {100 * (len(claimed) - right) / n:.0f} | "
+        f"{100 * len(gave_up) / n:.0f} | {sum(r['steps'] for r in recs) / n:.0f} | "
+        f"{sum(r['info'].get('verdicts', 0) for r in recs) / n:.0f}"
+    )
+
+
+HDR = (
+    "| method | episodes | claimed the target % | claims right % | false claims per 100 episodes | gave up "
+    "(map explored) % | mean steps | validator calls / episode |\n|---|---:|---:|---:|---:|---:|---:|---:|"
+)
+print("\n### Why episodes end (RoboTHOR-style)\n\n" + HDR)
+for m in METHODS:
+    c = claims(f"robothor/{m}")
+    if c:
+        print(f"| `{m}` | {c} |")
+print("\n### Why episodes end (PASTURE-style, all splits pooled)\n\n" + HDR)
+for m in METHODS:
+    rows = []
+    for sp in SPLITS:
+        f = R / f"pasture-{sp}" / m / "episodes.jsonl"
+        if f.exists():
+            rows += [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
+    rows = [r for r in rows if r.get("status") == "ok"]
+    if not rows:
+        continue
+    n = len(rows)
+    claimed = [r for r in rows if r["stopped"] and r["info"].get("nav_status") == "succeeded"]
+    gave_up = [r for r in rows if r["stopped"] and r["info"].get("nav_status") != "succeeded"]
+    right = sum(r["success"] for r in claimed)
+    print(
+        f"| `{m}` | {n} | {100 * len(claimed) / n:.0f} | {100 * right / max(1, len(claimed)):.0f} | "
+        f"{100 * (len(claimed) - right) / n:.0f} | {100 * len(gave_up) / n:.0f} | {sum(r['steps'] for r in rows) / n:.0f} | "
+        f"{sum(r['info'].get('verdicts', 0) for r in rows) / n:.0f} |"
+    )
+
+print(
+    "\n### Commonsense ablation: the same ESC agent with ESC's PSL frontiers or the nearest frontier\n\n| world | frontier policy | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
+)
+for w in ["default", "shuffled"]:
+    for pol in ["esc", "nearest"]:
+        s = load(f"control-{w}/esc-{pol}")
+        if s:
+            row = subset(f"control-{w}/esc-{pol}", s["episodes"])
+            print(f"| {w} | {pol} | {row} |")
