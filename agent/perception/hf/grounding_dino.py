@@ -15,7 +15,13 @@ from typing import Any, Literal
 import numpy as np
 
 from agent.perception.hf.loading import load_model_and_processor, to_pil
-from agent.perception.hf.phrases import Phrase, detections_from_scores, prompt_phrases
+from agent.perception.hf.phrases import (
+    Phrase,
+    cxcywh_to_xyxy,
+    detections_from_scores,
+    prompt_phrases,
+    thresholds_for,
+)
 from agent.perception.imaging import LatencyLog, rgb_of
 from agent.perception.registry import BackendLoadError
 from agent.perception.types import Detection, Prompts
@@ -113,18 +119,8 @@ class GroundingDinoInitiator:
         scores = (
             np.stack([probs[:, s].max(axis=1) for s in spans], axis=1) if spans else np.zeros((len(probs), 0))
         )
-        cxcywh = out.pred_boxes[0].float().cpu().numpy()
-        boxes = np.stack(
-            [
-                (cxcywh[:, 0] - cxcywh[:, 2] / 2) * w,
-                (cxcywh[:, 1] - cxcywh[:, 3] / 2) * h,
-                (cxcywh[:, 0] + cxcywh[:, 2] / 2) * w,
-                (cxcywh[:, 1] + cxcywh[:, 3] / 2) * h,
-            ],
-            axis=1,
-        )
-        thr = prompts.threshold if prompts.threshold is not None else c.threshold
-        room_thr = min(c.room_threshold, thr) if prompts.threshold is not None else c.room_threshold
+        boxes = cxcywh_to_xyxy(out.pred_boxes[0].float().cpu().numpy(), w, h)
+        thr, room_thr = thresholds_for(prompts, c.threshold, c.room_threshold)
         dets = detections_from_scores(
             scores,
             boxes,

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from agent.perception.hf.loading import load_model_and_processor, to_pil
-from agent.perception.hf.phrases import detections_from_scores, prompt_phrases
+from agent.perception.hf.phrases import cxcywh_to_xyxy, detections_from_scores, prompt_phrases, thresholds_for
 from agent.perception.imaging import LatencyLog, rgb_of
 from agent.perception.types import Detection, Prompts
 
@@ -85,18 +85,8 @@ class Owlv2Initiator:
             out = self.model(**inputs)
         scores = out.logits[0].float().sigmoid().cpu().numpy()  # (queries, phrases)
         side = float(max(h, w))  # boxes are relative to the padded square
-        cxcywh = out.pred_boxes[0].float().cpu().numpy()
-        boxes = np.stack(
-            [
-                (cxcywh[:, 0] - cxcywh[:, 2] / 2) * side,
-                (cxcywh[:, 1] - cxcywh[:, 3] / 2) * side,
-                (cxcywh[:, 0] + cxcywh[:, 2] / 2) * side,
-                (cxcywh[:, 1] + cxcywh[:, 3] / 2) * side,
-            ],
-            axis=1,
-        )
-        thr = prompts.threshold if prompts.threshold is not None else c.threshold
-        room_thr = min(c.room_threshold, thr) if prompts.threshold is not None else c.room_threshold
+        boxes = cxcywh_to_xyxy(out.pred_boxes[0].float().cpu().numpy(), side, side)
+        thr, room_thr = thresholds_for(prompts, c.threshold, c.room_threshold)
         dets = detections_from_scores(
             scores,
             boxes,

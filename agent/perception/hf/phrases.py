@@ -37,6 +37,23 @@ def prompt_phrases(prompts: Prompts, target_text: str = "category") -> list[Phra
     return out
 
 
+def cxcywh_to_xyxy(cxcywh: np.ndarray, scale_x: float, scale_y: float) -> np.ndarray:
+    """Normalised (cx, cy, w, h) boxes, shape (N, 4), to pixel xyxy boxes scaled by the given pixel extents."""
+    cx, cy, bw, bh = (cxcywh[:, k] for k in range(4))
+    return np.stack(
+        [(cx - bw / 2) * scale_x, (cy - bh / 2) * scale_y, (cx + bw / 2) * scale_x, (cy + bh / 2) * scale_y],
+        axis=1,
+    )
+
+
+def thresholds_for(prompts: Prompts, threshold: float, room_threshold: float) -> tuple[float, float]:
+    """The (object, room) score thresholds for one call: a caller's lowered threshold (reassessment) applies
+    to rooms too, but never raises the room threshold above its configured value."""
+    if prompts.threshold is None:
+        return threshold, room_threshold
+    return prompts.threshold, min(room_threshold, prompts.threshold)
+
+
 def detections_from_scores(
     phrase_scores: np.ndarray,
     boxes_xyxy: np.ndarray,
