@@ -23,6 +23,7 @@ from agent.policy import (
     default_knowledge_path,
     norm_name,
 )
+from agent.sim.catalog import ROBOTHOR_TARGETS
 
 REPO = Path(__file__).resolve().parents[2]
 GENERATOR_TABLE = REPO / "agent" / "sim" / "data" / "placement_priors.json"
@@ -31,20 +32,7 @@ GENERATOR_TABLE = REPO / "agent" / "sim" / "data" / "placement_priors.json"
 def test_knowledge_file_states_its_source_and_covers_the_targets():
     kb = KnowledgeFile()
     assert "household knowledge" in kb.source and "Not derived" in kb.source
-    for t in (
-        "AlarmClock",
-        "Apple",
-        "BaseballBat",
-        "BasketBall",
-        "Bowl",
-        "GarbageCan",
-        "HousePlant",
-        "Laptop",
-        "Mug",
-        "SprayBottle",
-        "Television",
-        "Vase",
-    ):
+    for t in ROBOTHOR_TARGETS:
         p = kb.lookup(t)
         assert p is not None and set(p.rooms) == set(ROOM_TYPES)
     assert kb.lookup("television").rooms["LivingRoom"] > kb.lookup("television").rooms["Bathroom"]
