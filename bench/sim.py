@@ -13,16 +13,22 @@ import json
 import math
 import os
 import platform
+import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from agent.bench.harness import BenchConfig, run_bench
-from agent.geometry import CameraIntrinsics, CameraPose, Pose2D
-from agent.sim import Action, SimConfig, SimEnv, generate_scene
-from agent.sim.occupancy import build_occupancy, main_component
-from agent.sim.render import render
+# bench/agent.py would shadow the agent package: put the repo first on the import path
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from agent.bench.harness import BenchConfig, run_bench  # noqa: E402
+from agent.geometry import CameraIntrinsics, CameraPose, Pose2D  # noqa: E402
+from agent.sim import Action, SimConfig, SimEnv, generate_scene  # noqa: E402
+from agent.sim.occupancy import build_occupancy, main_component  # noqa: E402
+from agent.sim.render import render  # noqa: E402
 
 RESOLUTIONS = [(160, 120), (320, 240), (640, 480)]
 

@@ -243,51 +243,59 @@ def _running_sr(done: dict) -> float:
 
 
 def _run_pool(cfg: BenchConfig, cfg_d: dict, todo: list[tuple[str, int]], emit) -> None:
-    ctx = mp.get_context("spawn")
-    attempts = {t: 0 for t in todo}
-    remaining = list(todo)
-    while remaining:
-        retry: list[tuple[str, int]] = []
-        pool = cf.ProcessPoolExecutor(
-            max_workers=cfg.workers,
-            mp_context=ctx,
-            initializer=_init_worker,
-            initargs=(cfg.method, cfg.seed, cfg.options),
-        )
-        kill = False
-        try:
-            futs = {pool.submit(_work, cfg_d, s, i): (s, i) for s, i in remaining}
-            pending = set(futs)
-            while pending:
-                finished, pending = cf.wait(
-                    pending, timeout=cfg.episode_timeout_s, return_when=cf.FIRST_COMPLETED
-                )
-                if not finished:  # nothing came back in time: record the rest and stop
-                    for fut in pending:
-                        s, i = futs[fut]
-                        err = TimeoutError(f"no result within {cfg.episode_timeout_s} s")
-                        emit(error_record(f"{cfg.suite}:{s}:{cfg.seed}:{i}", i, err))
-                    kill = True
-                    break
-                for fut in finished:
+    """Run ``todo`` on worker processes; episodes caught in a worker's death are retried one by one.
+
+    When a worker process dies outright (segfault, OOM kill, ``os._exit``) the pool breaks and every episode in
+    flight fails with it, innocent or not. So each of those is rerun alone in a fresh single-worker pool: an
+    episode that kills its worker there too is recorded as an error, the others complete normally.
+    """
+    broken = _run_round(cfg, cfg_d, todo, emit, cfg.workers)
+    if broken:
+        log.warning("a worker process died; rerunning %d episode(s) one at a time", len(broken))
+    for s, i in broken:
+        if _run_round(cfg, cfg_d, [(s, i)], emit, 1):
+            err = BrokenProcessPool("the worker process died running this episode, twice (once alone)")
+            emit(error_record(f"{cfg.suite}:{s}:{cfg.seed}:{i}", i, err))
+
+
+def _run_round(
+    cfg: BenchConfig, cfg_d: dict, todo: list[tuple[str, int]], emit, workers: int
+) -> list[tuple[str, int]]:
+    """One process pool over ``todo``; emits every result and returns the episodes lost to a broken pool."""
+    broken: list[tuple[str, int]] = []
+    pool = cf.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=mp.get_context("spawn"),
+        initializer=_init_worker,
+        initargs=(cfg.method, cfg.seed, cfg.options),
+    )
+    kill = False
+    try:
+        futs = {pool.submit(_work, cfg_d, s, i): (s, i) for s, i in todo}
+        pending = set(futs)
+        while pending:
+            finished, pending = cf.wait(pending, timeout=cfg.episode_timeout_s, return_when=cf.FIRST_COMPLETED)
+            if not finished:  # nothing came back in time: record the rest and stop
+                for fut in pending:
                     s, i = futs[fut]
-                    try:
-                        emit(fut.result())
-                    except BrokenProcessPool as e:  # a worker process died; retry its episodes once
-                        attempts[(s, i)] += 1
-                        if attempts[(s, i)] >= 2:
-                            emit(error_record(f"{cfg.suite}:{s}:{cfg.seed}:{i}", i, e))
-                        else:
-                            retry.append((s, i))
-        except BaseException:  # Ctrl-C: do not wait for running episodes
-            kill = True
-            raise
-        finally:
-            if kill:
-                for proc in list(getattr(pool, "_processes", {}).values()):
-                    proc.terminate()
-            pool.shutdown(wait=True, cancel_futures=True)
-        remaining = retry
+                    err = TimeoutError(f"no result within {cfg.episode_timeout_s} s")
+                    emit(error_record(f"{cfg.suite}:{s}:{cfg.seed}:{i}", i, err))
+                kill = True
+                break
+            for fut in finished:
+                try:
+                    emit(fut.result())
+                except BrokenProcessPool:
+                    broken.append(futs[fut])
+    except BaseException:  # Ctrl-C: do not wait for running episodes
+        kill = True
+        raise
+    finally:
+        if kill:
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+    return sorted(broken, key=lambda t: todo.index(t))
 
 
 def _finish(cfg: BenchConfig, out: Path, done: dict) -> dict:

@@ -17,6 +17,7 @@ worker runs an arbitrary subset of episodes, a method that uses randomness must 
 from __future__ import annotations
 
 import importlib
+import os
 import importlib.util
 import logging
 from collections.abc import Callable
@@ -126,8 +127,13 @@ def register_method(
     return deco
 
 
+PLUGINS_ENV = "DRNAV_BENCH_PLUGINS"
+"""Comma-separated module names imported for their ``register_method`` calls (your own methods), in the CLI
+process and in every worker process."""
+
+
 def _load_plugins() -> None:
-    """Import the built-in methods, then the agent's ``agent.control.bench_methods`` if it exists."""
+    """Import the built-in methods, the agent's ``agent.control.bench_methods``, then ``$DRNAV_BENCH_PLUGINS``."""
     global _LOADED
     if _LOADED:
         return
@@ -142,6 +148,11 @@ def _load_plugins() -> None:
             importlib.import_module("agent.control.bench_methods")
         except Exception:  # a broken plugin must not hide the built-in methods
             log.exception("could not import agent.control.bench_methods")
+    for name in filter(None, (m.strip() for m in os.environ.get(PLUGINS_ENV, "").split(","))):
+        try:
+            importlib.import_module(name)
+        except Exception:
+            log.exception("could not import bench plugin %r (from $%s)", name, PLUGINS_ENV)
 
 
 def available_methods() -> list[str]:

@@ -51,6 +51,30 @@ def _legs(w: float, d: float, z1: float, t: float = 0.05) -> list[Local]:
     return [Local((u, v, 0.0, u + t, v + t, z1)) for u in (0.0, w - t) for v in (0.0, d - t)]
 
 
+BED_PLINTH_M = 0.18
+"""Height of the low board (kick plinth) around a bed's base, between its legs; the frame starts at 0.35 m."""
+SOFA_PLINTH_M = 0.14
+"""Height of the plinth around a sofa's base; the seat frame starts at 0.26 m."""
+HIDDEN_TOP_MARGIN_M = 0.02
+"""The under-surface clearance is plinth - this margin, and placement needs clearance >= height + 0.04, so a
+hidden object's top stays at least 6 cm below the plinth's top edge."""
+
+
+def _plinth(w: float, d: float, h: float, t: float = 0.03) -> list[Local]:
+    """Four boards of thickness ``t`` along the outer edges, floor to ``h``.
+
+    Why: with open sides, the floor under a bed shows from across the room (a ray from a 0.9 m camera passes
+    under a 0.3 m frame from any distance). A plinth blocks the shallow rays of far viewpoints; the steep rays of
+    a camera close by and looking down still clear it, so a hidden object is visible only from near.
+    """
+    return [
+        Local((0, 0, 0, w, t, h)),
+        Local((0, d - t, 0, w, d, h)),
+        Local((0, t, 0, t, d - t, h)),
+        Local((w - t, t, 0, w, d - t, h)),
+    ]
+
+
 def layout(cat: str, w: float, d: float, h: float) -> tuple[list[Local], list[tuple[float, ...]]]:
     """Local boxes and local surfaces ``(u0, v0, u1, v1, z, under, clearance)`` of a furniture piece."""
     dark, light, white = (40, 40, 45), (200, 200, 205), (240, 240, 240)
@@ -72,29 +96,30 @@ def layout(cat: str, w: float, d: float, h: float) -> tuple[list[Local], list[tu
     if cat in ("DiningTable", "Desk", "CoffeeTable", "SideTable"):
         top = 0.05 if cat != "SideTable" else 0.04
         parts = [Local((0, 0, h - top, w, d, h))] + _legs(w, d, h - top)
-        surf = [(0, 0, w, d, h, 0, 1.0)]
-        if cat in ("DiningTable", "Desk", "CoffeeTable"):
-            surf.append((0.05, 0.05, w - 0.05, d - 0.05, 0.0, 1, h - top))
-        return parts, surf
+        # no hidden placements under tables: their open sides show the floor beneath from anywhere
+        return parts, [(0, 0, w, d, h, 0, 1.0)]
     if cat == "Sofa":
-        leg = 0.2
-        parts = _legs(w, d, leg, 0.06) + [
+        leg = 0.26
+        parts = _legs(w, d, leg, 0.06) + _plinth(w, d, SOFA_PLINTH_M) + [
             Local((0, 0, leg, w, d, 0.45)),
             Local((0, 0, 0.45, w, 0.22, h)),
             Local((0, 0.22, 0.45, 0.16, d, 0.62)),
             Local((w - 0.16, 0.22, 0.45, w, d, 0.62)),
         ]
-        return parts, [(0.16, 0.22, w - 0.16, d, 0.45, 0, 0.4), (0.06, 0.06, w - 0.06, d - 0.06, 0.0, 1, leg)]
+        return parts, [
+            (0.16, 0.22, w - 0.16, d, 0.45, 0, 0.4),
+            (0.03, 0.03, w - 0.03, d - 0.03, 0.0, 1, SOFA_PLINTH_M - HIDDEN_TOP_MARGIN_M),
+        ]
     if cat == "Bed":
-        leg = 0.3
-        parts = _legs(w, d, leg, 0.06) + [
+        leg = 0.35
+        parts = _legs(w, d, leg, 0.06) + _plinth(w, d, BED_PLINTH_M) + [
             Local((0, 0, leg, w, d, 0.45)),
             Local((0.03, 0.03, 0.45, w - 0.03, d - 0.03, h), white),
             Local((0, 0, h, w, 0.06, 1.1)),
         ]
         return parts, [
             (0.05, 0.06, w - 0.05, d - 0.05, h, 0, 0.8),
-            (0.06, 0.06, w - 0.06, d - 0.06, 0.0, 1, leg),
+            (0.03, 0.03, w - 0.03, d - 0.03, 0.0, 1, BED_PLINTH_M - HIDDEN_TOP_MARGIN_M),
         ]
     if cat == "Shelving":
         t = 0.03

@@ -218,7 +218,7 @@ class ObjectPlacer:
     def _under_rect(
         self, rec: Instance, s: Surface, w: float, d: float
     ) -> tuple[float, float, float, float] | None:
-        """A footprint just inside an open edge of the free floor under ``rec`` (inset 0.03-0.15 m)."""
+        """A footprint just inside an open edge of the free floor under ``rec`` (0-0.06 m behind the plinth)."""
         pk = self.packers[rec.room_id]
         sides = []
         if s.x0 - pk.x0 > 0.3:
@@ -232,7 +232,7 @@ class ObjectPlacer:
         if not sides:
             return None
         side = sides[int(self.rng.integers(len(sides)))]
-        inset = _uniform(self.rng, 0.03, 0.15)
+        inset = _uniform(self.rng, 0.0, 0.06)
         if side in ("w", "e"):
             if s.y1 - s.y0 < d + 0.1 or s.x1 - s.x0 < w + inset + 0.05:
                 return None

@@ -222,3 +222,39 @@ def test_out_dir_of_another_run_exits_2(tmp_path, capsys):
         ]
     )
     assert rc == 2 and "different run" in capsys.readouterr().err
+
+
+def _dying_run(tmp_path, monkeypatch, **options) -> tuple[dict, dict[int, dict]]:
+    monkeypatch.setenv("DRNAV_BENCH_PLUGINS", "tests.bench.plugin_dying")
+    out = tmp_path / "dying"
+    cfg = BenchConfig(
+        suite="robothor",
+        splits=["val"],
+        method="test-dying",
+        episodes=4,
+        seed=0,
+        workers=2,
+        out_dir=str(out),
+        width=32,
+        height=24,
+        options={k: str(v) for k, v in options.items()},
+    )
+    s = run_bench(cfg, progress=False)
+    return s, {r["index"]: r for r in read_records(out / "episodes.jsonl")}
+
+
+def test_an_episode_whose_worker_dies_once_is_retried_and_completes(tmp_path, monkeypatch):
+    s, recs = _dying_run(tmp_path, monkeypatch, die_index=1, marker=tmp_path / "died-once")
+    assert (tmp_path / "died-once").exists()  # the worker really died once
+    assert sorted(recs) == [0, 1, 2, 3]
+    assert all(r["status"] == "ok" for r in recs.values()), recs
+    assert s["errors"] == 0 and s["episodes"] == 4
+
+
+def test_an_episode_that_always_kills_its_worker_is_an_error_and_the_others_complete(tmp_path, monkeypatch):
+    s, recs = _dying_run(tmp_path, monkeypatch, die_index=2)
+    assert sorted(recs) == [0, 1, 2, 3]
+    assert recs[2]["status"] == "error" and "died" in recs[2]["error"]
+    # episodes that were in flight when the pool broke are not blamed for it
+    assert [recs[i]["status"] for i in (0, 1, 3)] == ["ok", "ok", "ok"]
+    assert s["errors"] == 1

@@ -143,17 +143,12 @@ def test_hidden_objects_are_under_furniture(scenes):
                 continue
             n += 1
             rec = s.instance(o.receptacle_id)
-            assert o.support == "under" and rec.category in (
-                "Bed",
-                "Sofa",
-                "DiningTable",
-                "CoffeeTable",
-                "Desk",
-            )
+            # tables' open sides show the floor beneath from anywhere, so only plinthed beds and sofas hide
+            assert o.support == "under" and rec.category in ("Bed", "Sofa")
             ox0, oy0, ox1, oy1 = o.footprint()
             fx0, fy0, fx1, fy1 = rec.footprint()
             assert fx0 <= ox0 and ox1 <= fx1 and fy0 <= oy0 and oy1 <= fy1
-            assert o.bounds()[1][2] < 0.75
+            assert o.bounds()[1][2] <= 0.18 - 0.06 + 1e-9  # below the bed plinth's top, with margin
     assert n >= 5
 
 
