@@ -274,7 +274,9 @@ def _run_round(
         futs = {pool.submit(_work, cfg_d, s, i): (s, i) for s, i in todo}
         pending = set(futs)
         while pending:
-            finished, pending = cf.wait(pending, timeout=cfg.episode_timeout_s, return_when=cf.FIRST_COMPLETED)
+            finished, pending = cf.wait(
+                pending, timeout=cfg.episode_timeout_s, return_when=cf.FIRST_COMPLETED
+            )
             if not finished:  # nothing came back in time: record the rest and stop
                 for fut in pending:
                     s, i = futs[fut]

@@ -17,9 +17,9 @@ worker runs an arbitrary subset of episodes, a method that uses randomness must 
 from __future__ import annotations
 
 import importlib
-import os
 import importlib.util
 import logging
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable

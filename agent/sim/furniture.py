@@ -100,23 +100,31 @@ def layout(cat: str, w: float, d: float, h: float) -> tuple[list[Local], list[tu
         return parts, [(0, 0, w, d, h, 0, 1.0)]
     if cat == "Sofa":
         leg = 0.26
-        parts = _legs(w, d, leg, 0.06) + _plinth(w, d, SOFA_PLINTH_M) + [
-            Local((0, 0, leg, w, d, 0.45)),
-            Local((0, 0, 0.45, w, 0.22, h)),
-            Local((0, 0.22, 0.45, 0.16, d, 0.62)),
-            Local((w - 0.16, 0.22, 0.45, w, d, 0.62)),
-        ]
+        parts = (
+            _legs(w, d, leg, 0.06)
+            + _plinth(w, d, SOFA_PLINTH_M)
+            + [
+                Local((0, 0, leg, w, d, 0.45)),
+                Local((0, 0, 0.45, w, 0.22, h)),
+                Local((0, 0.22, 0.45, 0.16, d, 0.62)),
+                Local((w - 0.16, 0.22, 0.45, w, d, 0.62)),
+            ]
+        )
         return parts, [
             (0.16, 0.22, w - 0.16, d, 0.45, 0, 0.4),
             (0.03, 0.03, w - 0.03, d - 0.03, 0.0, 1, SOFA_PLINTH_M - HIDDEN_TOP_MARGIN_M),
         ]
     if cat == "Bed":
         leg = 0.35
-        parts = _legs(w, d, leg, 0.06) + _plinth(w, d, BED_PLINTH_M) + [
-            Local((0, 0, leg, w, d, 0.45)),
-            Local((0.03, 0.03, 0.45, w - 0.03, d - 0.03, h), white),
-            Local((0, 0, h, w, 0.06, 1.1)),
-        ]
+        parts = (
+            _legs(w, d, leg, 0.06)
+            + _plinth(w, d, BED_PLINTH_M)
+            + [
+                Local((0, 0, leg, w, d, 0.45)),
+                Local((0.03, 0.03, 0.45, w - 0.03, d - 0.03, h), white),
+                Local((0, 0, h, w, 0.06, 1.1)),
+            ]
+        )
         return parts, [
             (0.05, 0.06, w - 0.05, d - 0.05, h, 0, 0.8),
             (0.03, 0.03, w - 0.03, d - 0.03, 0.0, 1, BED_PLINTH_M - HIDDEN_TOP_MARGIN_M),

@@ -32,14 +32,18 @@ def _seen_fractions(hidden: bool, n_scenes: int = 10, views: int = 3) -> dict[st
             x0, y0, x1, y1 = o.footprint()
             lo, hi = o.bounds()
             c = (lo + hi) / 2
-            d = np.hypot(np.maximum(np.maximum(x0 - cx, 0), cx - x1), np.maximum(np.maximum(y0 - cy, 0), cy - y1))
+            d = np.hypot(
+                np.maximum(np.maximum(x0 - cx, 0), cx - x1), np.maximum(np.maximum(y0 - cy, 0), cy - y1)
+            )
             for band, (d0, d1) in {"near": (0.3, 1.0), "far": (2.5, 4.0)}.items():
                 idx = np.flatnonzero((d >= d0) & (d < d1))
                 for i in rng.choice(idx, size=min(views, idx.size), replace=False):
                     yaw = math.atan2(c[1] - cy[i], c[0] - cx[i])
                     best = 0
                     for t in TILTS_DEG:
-                        cam = CameraPose(float(cx[i]), float(cy[i]), yaw, cfg.camera_height_m, math.radians(t))
+                        cam = CameraPose(
+                            float(cx[i]), float(cy[i]), yaw, cfg.camera_height_m, math.radians(t)
+                        )
                         best = max(best, int((render(arr, cam, intr)[2] == o.id).sum()))
                     seen[band].append(best >= K_PIXELS)
     assert len(seen["near"]) >= 12 and len(seen["far"]) >= 12, "too few hidden objects to judge"
