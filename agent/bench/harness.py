@@ -27,7 +27,7 @@ from pathlib import Path
 
 from agent.bench.registry import MethodContext, get_method_spec
 from agent.bench.runner import RunOptions, error_record, make_method, run_episode
-from agent.sim.episodes import get_episode, save_dataset
+from agent.sim.episodes import generator_fingerprint, get_episode, save_dataset
 from agent.sim.metrics import bootstrap_interval, wilson_interval
 
 log = logging.getLogger(__name__)
@@ -58,6 +58,8 @@ class BenchConfig:
         d = asdict(self)
         for k in ("episodes", "workers", "viz", "out_dir", "episode_timeout_s"):
             d.pop(k)
+        # the simulator's version: resuming after a generator change would mix two different worlds in one table
+        d["generator"] = generator_fingerprint()
         return d
 
 

@@ -1,18 +1,33 @@
 #!/bin/bash
-# Round-robin results runner: every stage resumes from its JSONL, so re-running continues where it stopped.
+# Results runner. Every stage resumes from its JSONL, so re-running continues where it stopped; counts grow in
+# rounds so that a run cut short still has balanced tables. Two streams split the work for two cores:
+#   bash bench/results/run_all.sh a &   bash bench/results/run_all.sh b &   (or "all" for both in sequence)
 cd "$(dirname "$0")/../.."
 B=".venv/bin/drnav bench --workers 1 --no-progress --seed 0"
 R=bench/results/runs
 M="fbe esc doubly-right doubly-right-mv oracle-perception"
-SPLITS="uncommon appearance appearance-distract spatial spatial-distract hidden hidden-distract"
 stage() { echo "== $(date -u +%H:%M:%S) $*"; "$@" 2>&1 | tail -1; }
-for m in $M; do stage $B --suite robothor --method $m --episodes 20 --out $R/robothor/$m; done
-for s in $SPLITS; do for m in $M; do stage $B --suite pasture:$s --method $m --episodes 8 --out $R/pasture-$s/$m; done; done
-for p in weak-validator strong-validator perfect; do stage $B --suite robothor --method doubly-right --perception-profile $p --episodes 20 --out $R/sweep-$p/doubly-right; done
-for p in weak-validator strong-validator perfect; do stage $B --suite robothor --method esc --perception-profile $p --episodes 20 --out $R/sweep-$p/esc; done
-for m in fbe esc doubly-right; do stage $B --suite robothor --method $m --world-priors shuffled --episodes 20 --out $R/shuffled/$m; done
-for n in 40 60 80 100 150 200; do
-  for m in $M; do stage $B --suite robothor --method $m --episodes $n --out $R/robothor/$m; done
-  for s in $SPLITS; do for m in $M; do stage $B --suite pasture:$s --method $m --episodes $((n/2)) --out $R/pasture-$s/$m; done; done
-done
-echo "== $(date -u +%H:%M:%S) all done"
+pasture() { for s in $1; do for m in $M; do stage $B --suite pasture:$s --method $m --episodes $2 --out $R/pasture-$s/$m; done; done; }
+stream_a() {
+  for n in 50 100 150 200; do
+    for m in $M; do stage $B --suite robothor --method $m --episodes $n --out $R/robothor/$m; done
+  done
+  for p in weak-validator strong-validator perfect; do
+    for m in esc doubly-right; do
+      stage $B --suite robothor --method $m --perception-profile $p --episodes 50 --out $R/sweep-$p/$m
+    done
+  done
+  for m in fbe esc doubly-right; do stage $B --suite robothor --method $m --world-priors shuffled --episodes 50 --out $R/shuffled/$m; done
+  for n in 50 100; do pasture "hidden hidden-distract" $n; done
+  bash bench/results/run_control.sh
+}
+stream_b() {
+  for n in 25 50 75 100; do pasture "uncommon appearance appearance-distract spatial spatial-distract" $n; done
+}
+case "${1:-all}" in
+  a) stream_a ;;
+  b) stream_b ;;
+  all) stream_a; stream_b ;;
+  *) echo "usage: run_all.sh a|b|all" >&2; exit 2 ;;
+esac
+echo "== $(date -u +%H:%M:%S) stream ${1:-all} done"

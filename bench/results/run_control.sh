@@ -3,7 +3,7 @@
 cd "$(dirname "$0")/../.."
 B=".venv/bin/drnav bench --workers 1 --no-progress --seed 0"
 R=bench/results/runs
-for n in 20 40 100; do
+for n in 50 100; do
   for w in default shuffled; do
     for pol in esc nearest; do
       echo "== $(date -u +%H:%M:%S) $w $pol $n"

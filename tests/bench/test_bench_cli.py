@@ -258,3 +258,22 @@ def test_an_episode_that_always_kills_its_worker_is_an_error_and_the_others_comp
     # episodes that were in flight when the pool broke are not blamed for it
     assert [recs[i]["status"] for i in (0, 1, 3)] == ["ok", "ok", "ok"]
     assert s["errors"] == 1
+
+
+def test_resuming_after_a_simulator_change_is_refused(tmp_path, monkeypatch):
+    import agent.bench.harness as harness
+
+    cfg = BenchConfig(
+        suite="robothor",
+        splits=["val"],
+        method="random",
+        episodes=1,
+        out_dir=str(tmp_path),
+        width=32,
+        height=24,
+    )
+    run_bench(cfg, progress=False)
+    monkeypatch.setattr(harness, "generator_fingerprint", lambda: "0123456789ab")
+    with pytest.raises(harness.ConfigMismatch, match="generator"):
+        run_bench(cfg, progress=False)
+    assert len(read_records(tmp_path / "episodes.jsonl")) == 1  # nothing was appended to the old run
