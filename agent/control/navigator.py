@@ -22,105 +22,24 @@ from __future__ import annotations
 import logging
 import math
 from collections import deque
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
-from agent.control.stepping import StepConfig, follow, tilt_toward, turn_toward
+from agent.control.nav_types import NavConfig, NavGoal, Status, StepInfo
+from agent.control.path_follow import PathFollower
+from agent.control.stepping import tilt_toward, turn_toward
 from agent.control.targets import Candidate, CandidateSet, ConfirmConfig
 from agent.geometry import Pose2D
-from agent.mapping import (
-    CostmapConfig,
-    FrontierConfig,
-    FrontierTracker,
-    MapConfig,
-    SemanticMap,
-    box_pixels,
-    foreground_points,
-    to_costmap,
-)
+from agent.mapping import FrontierTracker, SemanticMap, box_pixels, foreground_points
 from agent.perception import Detection, PerceptionStep, Prompts, TargetSpec, VerdictKind
 from agent.policy import FrontierPolicy, PolicyInput, PriorProvider, ScoredFrontier
 from agent.policy.knowledge import ROOM_TYPES
 from agent.sim.frame import Action
 
+__all__ = ["NavConfig", "NavGoal", "Navigator", "StepInfo"]
+
 log = logging.getLogger(__name__)
-
-Status = Literal["exploring", "verifying", "succeeded", "failed"]
-
-
-@dataclass(frozen=True, slots=True)
-class NavConfig:
-    """Behaviour tunables; lengths in metres, angles in radians, counts in steps."""
-
-    look_around: bool = True
-    """ESC's initial 360 degree look-around (12 turns of 30 degrees)."""
-    explore_tilt_rad: float = 0.0
-    goal_approach_radius_m: float = 5.0
-    """Go straight to an unconfirmed target candidate this close (ESC)."""
-    success_distance_m: float = 1.0
-    stop_distance_m: float = 0.92
-    """Stop only when the detection's nearest depth point is this close (the success rule measures to the
-    object's footprint, which is never farther than its nearest visible point)."""
-    approach_tolerance_m: float = 0.6
-    """Plan to within this of a candidate's position (the object itself sits on obstacle cells)."""
-    candidate_tolerances_m: tuple[float, ...] = (0.8, 1.0, 1.3)
-    """Wider tolerances tried in turn when no free cell lies within ``approach_tolerance_m``."""
-    aim_distance_m: float = 2.5
-    """Within this of a candidate, tilt the camera toward its height."""
-    frontier_reached_m: float = 0.5
-    frontier_tolerance_m: float = 0.5
-    """Planner goal tolerance for frontiers: frontier cells often lie next to walls, inside the lethal band."""
-    max_exclusion_resets: int = 3
-    """When every frontier has been abandoned, forget the abandonments this many times before giving up."""
-    rerank_every_steps: int = 12
-    replan_every_steps: int = 25
-    path_deviation_m: float = 0.4
-    max_failed_moves: int = 4
-    stuck_window_steps: int = 30
-    stuck_min_progress_m: float = 0.3
-    candidate_recent_steps: int = 8
-    """An unconfirmed candidate is approached only while it was proposed within this many steps."""
-    candidate_pursuit_steps: int = 80
-    """Steps a candidate may be the goal in all before it is given up (bounds time on false positives)."""
-    candidate_patience_steps: int = 14
-    """Steps near an unconfirmed (or not re-detected) candidate before it is given up."""
-    veto_limit: int = 3
-    """Validator vetoes at a place after which target proposals there are ignored for good."""
-    prompt_objects: int = 10
-    """Co-occurring object categories (from the priors) prompted for the map's object channels."""
-    max_frontier_tries: int = 3
-    """Frontiers tried per step when planning to the best ones fails."""
-    map: MapConfig = field(default_factory=MapConfig)
-    frontier: FrontierConfig = field(default_factory=FrontierConfig)
-    costmap: CostmapConfig = field(default_factory=lambda: CostmapConfig(lethal_radius_m=0.22))
-    step: StepConfig = field(default_factory=StepConfig)
-
-
-@dataclass(slots=True)
-class NavGoal:
-    kind: Literal["frontier", "candidate", "viewpoint"]
-    xy_m: tuple[float, float]
-    tolerance_m: float
-    candidate: Candidate | None = None
-
-
-@dataclass(slots=True)
-class StepInfo:
-    """What the last step did, for telemetry and logs."""
-
-    step: int = 0
-    action: Action = Action.STOP
-    status: Status = "exploring"
-    goal: NavGoal | None = None
-    path_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    path_planner: str = ""
-    replanned: bool = False
-    frontiers: list[ScoredFrontier] = field(default_factory=list)
-    placed: dict[int, tuple[float, float] | None] = field(default_factory=dict)
-    """det_id -> map position of this frame's detections."""
-    reason: str = ""
 
 
 class Navigator:
@@ -141,6 +60,7 @@ class Navigator:
         self.priors = priors or PriorProvider()
         self.target = TargetSpec("Unknown")
         self.map: SemanticMap | None = None
+        self.follower = PathFollower(planner, self.config)
 
     # -- mission setup --------------------------------------------------------------------------------------
     def reset(self, target: TargetSpec, frame: Any) -> None:
@@ -152,14 +72,7 @@ class Navigator:
         self.status: Status = "exploring"
         self.steps = 0
         self.goal: NavGoal | None = None
-        self.path = np.zeros((0, 2))
-        self._dense_path = np.zeros((0, 2))
-        self._path_planner = ""
-        self._path_step = 0
-        self._force_replan = "new goal"
-        self._corridor: tuple[np.ndarray, np.ndarray] | None = None
-        self._corridor_obst = 0
-        self._path_map_shape = self.map.shape
+        self.follower.reset(self.map.shape)
         self._ranked: list[ScoredFrontier] = []
         self._ranked_step = -(10**9)
         self._excluded: list[tuple[float, float]] = []
@@ -171,8 +84,6 @@ class Navigator:
         self._exclusion_resets = 0
         self._viewpoint_side = 1
         self.info = StepInfo()
-        self.cost_plans = 0
-        self.replans: dict[str, int] = {}
         tp = self.priors.get(target.category)
         objs = sorted(tp.objects.items(), key=lambda kv: -kv[1])[: c.prompt_objects]
         self._prompt_objects = [o for o, _ in objs]
@@ -206,8 +117,8 @@ class Navigator:
         self.status = status
         info.action, info.status, info.reason = action, status, reason
         info.goal = self.goal
-        info.path_xy_m = self.path
-        info.path_planner = self._path_planner
+        info.path_xy_m = self.follower.path
+        info.path_planner = self.follower.planner_name
         info.frontiers = self._ranked
         self._last_action = action
         return action
@@ -219,7 +130,7 @@ class Navigator:
             if moved < 0.2 * c.step.move_m:
                 self._failed_moves += 1
                 self._mark_blocked(pose)
-                self._force_replan = "blocked move"  # replan around the new obstacle
+                self.follower.force_replan("blocked move")  # replan around the new obstacle
         self._last_pose = pose
         self._recent.append((pose.x_m, pose.y_m))
 
@@ -385,7 +296,7 @@ class Navigator:
         act = self._follow_goal(pose, info)
         if act is not None:
             return act
-        if not self._plan_ok:
+        if not self.follower.ok:
             if travelling_to_viewpoint:
                 self.goal = None
                 return Action.ROTATE_LEFT
@@ -398,7 +309,7 @@ class Navigator:
         old = self.goal
         if old is None or old.kind != goal.kind or math.dist(old.xy_m, goal.xy_m) > 0.25:
             self._failed_moves = 0
-            self._force_replan = "new goal"
+            self.follower.force_replan("new goal")
             self._recent.clear()  # progress is measured toward the current goal only
         self.goal = goal
 
@@ -463,7 +374,7 @@ class Navigator:
             if act is not None:
                 return act
             assert self.goal is not None
-            self._abandon(self.goal.xy_m, "unreachable" if not self._plan_ok else "reached")
+            self._abandon(self.goal.xy_m, "unreachable" if not self.follower.ok else "reached")
             need = True
         info.reason = "frontiers unreachable this step"
         return Action.ROTATE_LEFT
@@ -484,100 +395,27 @@ class Navigator:
         self._recent.clear()
 
     # -- planning and stepping ------------------------------------------------------------------------------
-    _plan_ok = True
-
-    def _replan_reason(self, pose: Pose2D) -> str:
-        """Why the current path must be replaced ('' when it can be kept)."""
-        c = self.config
-        m = self.map
-        assert m is not None
-        if self._force_replan:
-            return self._force_replan
-        if self.path.shape[0] == 0:
-            return "no path"
-        if self.steps - self._path_step >= c.replan_every_steps:
-            return "periodic"
-        if m.shape != self._path_map_shape:
-            return "map grew"
-        dense = self._dense_path
-        d = np.hypot(dense[:, 0] - pose.x_m, dense[:, 1] - pose.y_m).min()
-        if d > c.path_deviation_m:
-            return "off the path"
-        if self._corridor is not None:
-            ii, jj = self._corridor
-            if int(m.obstacle[ii, jj].sum()) > self._corridor_obst:
-                return "new obstacle on the path"
-        return ""
-
-    def _plan(self, pose: Pose2D, info: StepInfo) -> None:
-        m = self.map
-        assert m is not None and self.goal is not None
-        c = self.config
-        cm = to_costmap(m, c.costmap, version=m.version, clear_xy_m=(pose.x_m, pose.y_m))
-        start = (pose.x_m, pose.y_m)
-        res = self.planner.plan(cm, start, self.goal.xy_m, goal_tolerance_m=self.goal.tolerance_m)
-        if not res.ok and self.goal.kind == "candidate":
-            # objects stand on furniture: the nearest free cell can be farther than the usual tolerance
-            for tol in c.candidate_tolerances_m:
-                if tol > self.goal.tolerance_m:
-                    res = self.planner.plan(cm, start, self.goal.xy_m, goal_tolerance_m=tol)
-                    if res.ok:
-                        self.goal.tolerance_m = tol
-                        break
-        self.cost_plans += 1
-        self._force_replan = ""
-        info.replanned = True
-        self._path_step = self.steps
-        self._path_map_shape = m.shape
-        self._plan_ok = bool(res.ok)
-        self._path_planner = res.planner
-        if not res.ok:
-            self.path = np.zeros((0, 2))
-            self._corridor = None
-            info.reason = f"plan failed: {res.reason}"
-            return
-        self.path = res.path_xy_m
-        # the corridor the robot sweeps along the path: new obstacles there trigger a replan
-        pts = _densify(self.path, m.res_m)
-        self._dense_path = pts
-        r = c.costmap.lethal_radius_m
-        offs = np.array([(dx, dy) for dx in (-r, 0.0, r) for dy in (-r, 0.0, r)])
-        allp = (pts[:, None, :] + offs[None, :, :]).reshape(-1, 2)
-        ii, jj = m.grid.world_to_cell(allp[:, 0], allp[:, 1])
-        ok = m.grid.inside(ii, jj)
-        self._corridor = (ii[ok], jj[ok])
-        self._corridor_obst = int(m.obstacle[ii[ok], jj[ok]].sum())
-
     def _follow_goal(self, pose: Pose2D, info: StepInfo) -> Action | None:
         """One action along the path to the goal; None when the goal is reached or unreachable."""
         if self.goal is None:
             return None
-        self._plan_ok = True
+        self.follower.ok = True
         if self._path_done(pose):
             return None
-        why = self._replan_reason(pose)
-        if why:
-            self.replans[why] = self.replans.get(why, 0) + 1
-            self._plan(pose, info)
-            if not self._plan_ok:
-                return None
-        act = follow(self.path, pose, self.config.step)
-        if act is None:
-            # the path is used up but the goal is not within tolerance: plan again once
-            self.replans["path used up"] = self.replans.get("path used up", 0) + 1
-            self._plan(pose, info)
-            if not self._plan_ok:
-                return None
-            act = follow(self.path, pose, self.config.step)
-        return act
+        assert self.map is not None
+        return self.follower.step(self.map, self.goal, pose, self.steps, info)
 
+    @property
+    def path(self) -> np.ndarray:
+        """The current path, (N, 2) map frame, metres (empty when there is none)."""
+        return self.follower.path
 
-def _densify(path: np.ndarray, step_m: float) -> np.ndarray:
-    if path.shape[0] < 2:
-        return path.reshape(-1, 2)
-    out = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        n = max(1, int(math.ceil(math.dist(a, b) / step_m)))
-        t = np.linspace(0.0, 1.0, n + 1)[1:, None]
-        out.append(a + t * (b - a))
-    return np.concatenate(out)
+    @property
+    def cost_plans(self) -> int:
+        """Planner calls this mission."""
+        return self.follower.plans
+
+    @property
+    def replans(self) -> dict[str, int]:
+        """Replans this mission, by reason."""
+        return self.follower.replans

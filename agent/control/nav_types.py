@@ -1,0 +1,89 @@
+"""The navigator's configuration, goals and per-step report (shared by the navigator and its path follower)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from agent.control.stepping import StepConfig
+from agent.control.targets import Candidate
+from agent.mapping import CostmapConfig, FrontierConfig, MapConfig
+from agent.policy import ScoredFrontier
+from agent.sim.frame import Action
+
+Status = Literal["exploring", "verifying", "succeeded", "failed"]
+
+
+@dataclass(frozen=True, slots=True)
+class NavConfig:
+    """Behaviour tunables; lengths in metres, angles in radians, counts in steps."""
+
+    look_around: bool = True
+    """ESC's initial 360 degree look-around (12 turns of 30 degrees)."""
+    explore_tilt_rad: float = 0.0
+    goal_approach_radius_m: float = 5.0
+    """Go straight to an unconfirmed target candidate this close (ESC)."""
+    success_distance_m: float = 1.0
+    stop_distance_m: float = 0.92
+    """Stop only when the detection's nearest depth point is this close (the success rule measures to the
+    object's footprint, which is never farther than its nearest visible point)."""
+    approach_tolerance_m: float = 0.6
+    """Plan to within this of a candidate's position (the object itself sits on obstacle cells)."""
+    candidate_tolerances_m: tuple[float, ...] = (0.8, 1.0, 1.3)
+    """Wider tolerances tried in turn when no free cell lies within ``approach_tolerance_m``."""
+    aim_distance_m: float = 2.5
+    """Within this of a candidate, tilt the camera toward its height."""
+    frontier_reached_m: float = 0.5
+    frontier_tolerance_m: float = 0.5
+    """Planner goal tolerance for frontiers: frontier cells often lie next to walls, inside the lethal band."""
+    max_exclusion_resets: int = 3
+    """When every frontier has been abandoned, forget the abandonments this many times before giving up."""
+    rerank_every_steps: int = 12
+    replan_every_steps: int = 25
+    path_deviation_m: float = 0.4
+    max_failed_moves: int = 4
+    stuck_window_steps: int = 30
+    stuck_min_progress_m: float = 0.3
+    candidate_recent_steps: int = 8
+    """An unconfirmed candidate is approached only while it was proposed within this many steps."""
+    candidate_pursuit_steps: int = 80
+    """Steps a candidate may be the goal in all before it is given up (bounds time on false positives)."""
+    candidate_patience_steps: int = 14
+    """Steps near an unconfirmed (or not re-detected) candidate before it is given up."""
+    veto_limit: int = 3
+    """Validator vetoes at a place after which target proposals there are ignored for good."""
+    prompt_objects: int = 10
+    """Co-occurring object categories (from the priors) prompted for the map's object channels."""
+    max_frontier_tries: int = 3
+    """Frontiers tried per step when planning to the best ones fails."""
+    map: MapConfig = field(default_factory=MapConfig)
+    frontier: FrontierConfig = field(default_factory=FrontierConfig)
+    costmap: CostmapConfig = field(default_factory=lambda: CostmapConfig(lethal_radius_m=0.22))
+    step: StepConfig = field(default_factory=StepConfig)
+
+
+@dataclass(slots=True)
+class NavGoal:
+    kind: Literal["frontier", "candidate", "viewpoint"]
+    xy_m: tuple[float, float]
+    tolerance_m: float
+    candidate: Candidate | None = None
+
+
+@dataclass(slots=True)
+class StepInfo:
+    """What the last step did, for telemetry and logs."""
+
+    step: int = 0
+    action: Action = Action.STOP
+    status: Status = "exploring"
+    goal: NavGoal | None = None
+    path_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    path_planner: str = ""
+    replanned: bool = False
+    frontiers: list[ScoredFrontier] = field(default_factory=list)
+    placed: dict[int, tuple[float, float] | None] = field(default_factory=dict)
+    """det_id -> map position of this frame's detections."""
+    reason: str = ""

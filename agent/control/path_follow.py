@@ -1,0 +1,140 @@
+"""Plan to the navigator's goal with the planning interface, keep the path while it stays valid, step along it.
+
+A path is replaced only when it must be (``replan_reason``): a forced reason (new goal, blocked move), no path,
+``replan_every_steps`` elapsed, the map grew, the robot is more than ``path_deviation_m`` off the path, or a new
+obstacle appeared in the corridor the robot sweeps along it. Object goals get wider goal tolerances in turn,
+because objects stand on furniture and the nearest free cell can be farther than the usual tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from agent.control.nav_types import NavConfig, NavGoal, StepInfo
+from agent.control.stepping import follow
+from agent.geometry import Pose2D
+from agent.mapping import SemanticMap, to_costmap
+from agent.sim.frame import Action
+
+
+class PathFollower:
+    """The current path (map frame, metres) to a :class:`NavGoal`, and why and when it was planned."""
+
+    def __init__(self, planner: Any, config: NavConfig) -> None:
+        self.planner = planner
+        self.config = config
+        self.plans = 0
+        """Planner calls this mission."""
+        self.replans: dict[str, int] = {}
+        """Replan count by reason."""
+        self.ok = True
+        """Whether the last plan (in this step) succeeded."""
+        self.reset((0, 0))
+
+    def reset(self, map_shape: tuple[int, int]) -> None:
+        self.path = np.zeros((0, 2))
+        self.planner_name = ""
+        self.plans = 0
+        self.replans = {}
+        self.ok = True
+        self._dense = np.zeros((0, 2))
+        self._path_step = 0
+        self._force = "new goal"
+        self._corridor: tuple[np.ndarray, np.ndarray] | None = None
+        self._corridor_obst = 0
+        self._map_shape = map_shape
+
+    def force_replan(self, why: str) -> None:
+        """Replace the path at the next step, whatever its state (a new goal, a blocked move)."""
+        self._force = why
+
+    def replan_reason(self, m: SemanticMap, pose: Pose2D, steps: int) -> str:
+        """Why the current path must be replaced ('' when it can be kept)."""
+        c = self.config
+        if self._force:
+            return self._force
+        if self.path.shape[0] == 0:
+            return "no path"
+        if steps - self._path_step >= c.replan_every_steps:
+            return "periodic"
+        if m.shape != self._map_shape:
+            return "map grew"
+        dense = self._dense
+        d = np.hypot(dense[:, 0] - pose.x_m, dense[:, 1] - pose.y_m).min()
+        if d > c.path_deviation_m:
+            return "off the path"
+        if self._corridor is not None:
+            ii, jj = self._corridor
+            if int(m.obstacle[ii, jj].sum()) > self._corridor_obst:
+                return "new obstacle on the path"
+        return ""
+
+    def plan(self, m: SemanticMap, goal: NavGoal, pose: Pose2D, steps: int, info: StepInfo) -> None:
+        """Plan from ``pose`` to ``goal`` on the map's cost map; widens a candidate goal's tolerance if needed."""
+        c = self.config
+        cm = to_costmap(m, c.costmap, version=m.version, clear_xy_m=(pose.x_m, pose.y_m))
+        start = (pose.x_m, pose.y_m)
+        res = self.planner.plan(cm, start, goal.xy_m, goal_tolerance_m=goal.tolerance_m)
+        if not res.ok and goal.kind == "candidate":
+            for tol in c.candidate_tolerances_m:
+                if tol > goal.tolerance_m:
+                    res = self.planner.plan(cm, start, goal.xy_m, goal_tolerance_m=tol)
+                    if res.ok:
+                        goal.tolerance_m = tol
+                        break
+        self.plans += 1
+        self._force = ""
+        info.replanned = True
+        self._path_step = steps
+        self._map_shape = m.shape
+        self.ok = bool(res.ok)
+        self.planner_name = res.planner
+        if not res.ok:
+            self.path = np.zeros((0, 2))
+            self._corridor = None
+            info.reason = f"plan failed: {res.reason}"
+            return
+        self.path = res.path_xy_m
+        # the corridor the robot sweeps along the path: new obstacles there trigger a replan
+        pts = densify(self.path, m.res_m)
+        self._dense = pts
+        r = c.costmap.lethal_radius_m
+        offs = np.array([(dx, dy) for dx in (-r, 0.0, r) for dy in (-r, 0.0, r)])
+        allp = (pts[:, None, :] + offs[None, :, :]).reshape(-1, 2)
+        ii, jj = m.grid.world_to_cell(allp[:, 0], allp[:, 1])
+        inside = m.grid.inside(ii, jj)
+        self._corridor = (ii[inside], jj[inside])
+        self._corridor_obst = int(m.obstacle[ii[inside], jj[inside]].sum())
+
+    def step(self, m: SemanticMap, goal: NavGoal, pose: Pose2D, steps: int, info: StepInfo) -> Action | None:
+        """One action along the (re)planned path to ``goal``; None when no plan reaches it (``ok`` is False)."""
+        why = self.replan_reason(m, pose, steps)
+        if why:
+            self.replans[why] = self.replans.get(why, 0) + 1
+            self.plan(m, goal, pose, steps, info)
+            if not self.ok:
+                return None
+        act = follow(self.path, pose, self.config.step)
+        if act is None:
+            # the path is used up but the goal is not within tolerance: plan again once
+            self.replans["path used up"] = self.replans.get("path used up", 0) + 1
+            self.plan(m, goal, pose, steps, info)
+            if not self.ok:
+                return None
+            act = follow(self.path, pose, self.config.step)
+        return act
+
+
+def densify(path_xy_m: np.ndarray, step_m: float) -> np.ndarray:
+    """(N, 2) path resampled so consecutive points are at most ``step_m`` apart (the original points kept)."""
+    if path_xy_m.shape[0] < 2:
+        return path_xy_m.reshape(-1, 2)
+    out = [path_xy_m[:1]]
+    for a, b in zip(path_xy_m[:-1], path_xy_m[1:], strict=True):
+        n = max(1, int(math.ceil(math.dist(a, b) / step_m)))
+        t = np.linspace(0.0, 1.0, n + 1)[1:, None]
+        out.append(a + t * (b - a))
+    return np.concatenate(out)
