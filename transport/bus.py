@@ -20,6 +20,7 @@ After ``close()`` (idempotent, also run at exit) callbacks are no longer called 
 from __future__ import annotations
 
 import atexit
+import functools
 import logging
 import threading
 import time
@@ -60,15 +61,17 @@ class _Latest:
         self.path: messages.Path | None = None
         self.map = MapTileCache()
 
-    def record(self, msg: WireMessage) -> None:
-        if isinstance(msg, messages.RobotState):
-            self.state = msg
-        elif isinstance(msg, messages.MapUpdate):
-            self.map.apply(msg)
-        elif isinstance(msg, messages.Frontiers):
-            self.frontiers = msg
-        elif isinstance(msg, messages.Path):
-            self.path = msg
+    def recorder(self, cls: type[WireMessage]) -> Callable[[Any], None] | None:
+        """The function that records a published message of this type, or None if snapshots skip it."""
+        if cls is messages.RobotState:
+            return lambda m: setattr(self, "state", m)
+        if cls is messages.MapUpdate:
+            return self.map.apply
+        if cls is messages.Frontiers:
+            return lambda m: setattr(self, "frontiers", m)
+        if cls is messages.Path:
+            return lambda m: setattr(self, "path", m)
+        return None
 
 
 def _close_at_exit(bus: Bus) -> None:
@@ -97,19 +100,32 @@ def _close_at_exit(bus: Bus) -> None:
 def _with_header(msg: WireMessage, robot_id: str, seq: int) -> WireMessage:
     """``msg.model_copy(update={"robot_id": ..., "seq": ...})``, about 1 µs faster: the same shallow copy
     (both values were validated by the caller), without model_copy's generic update handling."""
-    cls = type(msg)
-    sent = cls.__new__(cls)
+    sent = _new(type(msg))
     values = msg.__dict__.copy()
     values["robot_id"] = robot_id
     values["seq"] = seq
-    object.__setattr__(sent, "__dict__", values)
-    object.__setattr__(sent, "__pydantic_fields_set__", msg.__pydantic_fields_set__ | _HEADER_FIELDS)
-    object.__setattr__(sent, "__pydantic_extra__", None)  # extra="forbid": never any
-    object.__setattr__(sent, "__pydantic_private__", None)  # no private attributes on wire messages
+    _set(sent, "__dict__", values)
+    _set(sent, "__pydantic_fields_set__", msg.__pydantic_fields_set__ | _HEADER_FIELDS)
+    _set(sent, "__pydantic_extra__", None)  # extra="forbid": never any
+    _set(sent, "__pydantic_private__", None)  # no private attributes on wire messages
     return sent
 
 
+_new = object.__new__
+_set = object.__setattr__
+_PUT = zenoh.SampleKind.PUT
+
+
 _HEADER_FIELDS = frozenset({"robot_id", "seq"})
+
+
+@dataclass(frozen=True, slots=True)
+class _Topic:
+    """A received topic key, resolved once: whose it is and which message type belongs there."""
+
+    robot_id: str
+    channel: str
+    cls: type[WireMessage]
 
 
 @dataclass
@@ -118,9 +134,12 @@ class _Route:
 
     key: str
     pub: Any
-    latest: _Latest
+    record: Callable[[Any], None] | None
+    """Keeps what snapshots answer with (``_Latest``), for the types they include."""
     keep_last: bool
     seq: int = 0
+    published: int = 0
+    """Messages put on this route (counted under ``lock``; ``Bus.stats`` sums them)."""
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
@@ -140,11 +159,12 @@ class Bus:
         self._latest_qbls: dict[str, Any] = {}
         self._last_frame: dict[str, bytes] = {}
         self._routes: dict[tuple[str, type[WireMessage]], _Route] = {}
-        self._parsed: dict[str, keys.ParsedKey | str] = {}
+        self._topics: dict[str, _Topic | str] = {}
         self._seq: dict[str, int] = {}
         self._handles: list[BusHandle] = []
         self._latest: dict[str, _Latest] = {}
         self._stats = StatsRecorder()
+        self._max_bytes = self.config.max_payload_bytes
         self._limiter = LogLimiter(log, self.config.log_interval_s)
         _close_at_exit(self)
 
@@ -157,7 +177,11 @@ class Bus:
     @property
     def stats(self) -> BusStats:
         """A copy of the counters: received, delivered, dropped_decode, dropped_queue, per key, ..."""
-        return self._stats.snapshot()
+        out = self._stats.snapshot()
+        with self._lock:
+            routes = list(self._routes.values())
+        out.published += sum(r.published for r in routes)
+        return out
 
     @property
     def zid(self) -> str:
@@ -275,10 +299,11 @@ class Bus:
             self._check_open()
             route = self._routes.get((robot_id, cls))
             if route is None:
+                pub = self._publisher(key, topic)
                 route = _Route(
                     key=key,
-                    pub=self._publisher(key, topic),
-                    latest=self._latest.setdefault(robot_id, _Latest()),
+                    pub=pub,
+                    record=self._latest.setdefault(robot_id, _Latest()).recorder(cls),
                     keep_last=key in self._latest_qbls,
                     seq=self._seq.get(key, 0),
                 )
@@ -297,12 +322,15 @@ class Bus:
                 return None
         if msg.robot_id and msg.robot_id != robot_id:
             raise ValueError(f"message is about robot {msg.robot_id!r} but is sent as {robot_id!r}")
+        # Everything per message stays in this one function: each extra Python call is ~0.1 µs, and on a
+        # loaded machine CPU time on the path counts about double in latency (docs/transport.md).
         with route.lock:
             seq = msg.seq or route.seq + 1
-            route.seq = max(route.seq, seq)
+            if seq > route.seq:
+                route.seq = seq
             sent = _with_header(msg, robot_id, seq)
             data = codec.encode(sent)
-            if len(data) > self.config.max_payload_bytes:
+            if len(data) > self._max_bytes:
                 raise ValueError(f"{type(msg).__name__} of {len(data)} bytes exceeds max_payload_bytes")
             if self._closing:
                 return None
@@ -312,10 +340,11 @@ class Bus:
                 if self._closing:
                     return None
                 raise BusClosedError(f"publish on {route.key} failed: {e}") from e
-            route.latest.record(sent)
+            route.published += 1
+            if route.record is not None:
+                route.record(sent)
             if route.keep_last:
                 self._last_frame[route.key] = data
-        self._stats.published()
         return sent
 
     def snapshot(self, robot_id: str) -> messages.SnapshotReply:
@@ -351,17 +380,18 @@ class Bus:
         worker = Worker(
             f"drnav-sub:{key_expr}",
             queue_size or self.config.queue_size,
-            lambda item: self._deliver(item, callback),
+            functools.partial(self._deliver, callback),
             lambda item: self._stats.dropped_queue(item[0]),
         )
         handle = BusHandle(key_expr, [], worker)
         live_keys: set[str] = set()
 
         def on_sample(sample: zenoh.Sample) -> None:
-            if worker.closing or sample.kind != zenoh.SampleKind.PUT:
+            if worker.closing or sample.kind != _PUT:
                 return
             key = str(sample.key_expr)
-            live_keys.add(key)
+            if history:
+                live_keys.add(key)
             self._accept(worker, key, sample.payload)
 
         if lossless:
@@ -392,10 +422,10 @@ class Bus:
 
     def _accept(self, worker: Worker, key: str, payload: zenoh.ZBytes) -> None:
         self._stats.received(key)
-        if len(payload) > self.config.max_payload_bytes:
+        if len(payload) > self._max_bytes:
             self._drop(key, "oversized", f"payload of {len(payload)} bytes")
             return
-        worker.push((key, payload.to_bytes()), droppable=not key.endswith("/events"))
+        worker.push((key, payload.to_bytes()), not key.endswith("/events"))
 
     def _on_miss(self, key_expr: str, miss: Any) -> None:
         self._stats.missed(int(miss.nb))
@@ -405,49 +435,48 @@ class Bus:
         self._stats.dropped_decode(key, reason)
         self._limiter.warn(key, f"bad payload ({reason})", detail)
 
-    def _parse_key(self, key: str) -> keys.ParsedKey | str:
-        """ParsedKey, or the reason the key is not a drnav topic key (cached: keys repeat)."""
-        parsed = self._parsed.get(key)
-        if parsed is None:
+    def _topic(self, key: str) -> _Topic | str:
+        """What a received key means, or the reason it is not a drnav topic key (cached: keys repeat)."""
+        topic = self._topics.get(key)
+        if topic is None:
             try:
                 parsed = keys.parse_key(key)
-                if not parsed.is_topic:
-                    parsed = f"{parsed.channel!r} is not a topic"
+                if parsed.is_topic:
+                    topic = _Topic(parsed.robot_id, parsed.channel, messages.TOPICS[parsed.channel])
+                else:
+                    topic = f"{parsed.channel!r} is not a topic"
             except ValueError as e:
-                parsed = str(e)
-            if len(self._parsed) > 10_000:  # many distinct bad keys: do not grow without bound
-                self._parsed.clear()
-            self._parsed[key] = parsed
-        return parsed
+                topic = str(e)
+            if len(self._topics) > 10_000:  # many distinct bad keys: do not grow without bound
+                self._topics.clear()
+            self._topics[key] = topic
+        return topic
 
-    def _decode_for(self, key: str, payload: bytes) -> tuple[str, WireMessage] | None:
-        parsed = self._parse_key(key)
-        if isinstance(parsed, str):
-            self._drop(key, "bad_key", parsed)
-            return None
-        try:
-            msg = codec.decode(payload, max_bytes=self.config.max_payload_bytes)
-        except codec.DecodeError as e:
-            self._drop(key, e.reason, str(e))
-            return None
-        expected = messages.TOPICS.get(parsed.channel)
-        if type(msg) is not expected:
-            self._drop(key, "invalid", f"{type(msg).__name__} does not belong on topic {parsed.channel!r}")
-            return None
-        if msg.robot_id and msg.robot_id != parsed.robot_id:
-            self._drop(key, "invalid", f"message says robot {msg.robot_id!r}, key says {parsed.robot_id!r}")
-            return None
-        if not msg.robot_id:
-            msg.robot_id = parsed.robot_id
-        return parsed.robot_id, msg
-
-    def _deliver(self, item: tuple[str, bytes], callback: MessageCallback) -> None:
+    def _deliver(self, callback: MessageCallback, item: tuple[str, bytes]) -> None:
+        """Decode, check against the key, and hand to the callback (one function: it runs per message)."""
         key, payload = item
-        decoded = self._decode_for(key, payload)
-        if decoded is None or self._closing:
+        topic = self._topics.get(key) or self._topic(key)
+        if isinstance(topic, str):
+            self._drop(key, "bad_key", topic)
             return
         try:
-            callback(*decoded)
+            msg = codec.decode(payload, max_bytes=self._max_bytes)
+        except codec.DecodeError as e:
+            self._drop(key, e.reason, str(e))
+            return
+        if type(msg) is not topic.cls:
+            self._drop(key, "invalid", f"{type(msg).__name__} does not belong on topic {topic.channel!r}")
+            return
+        robot_id = topic.robot_id
+        if msg.robot_id != robot_id:
+            if msg.robot_id:
+                self._drop(key, "invalid", f"message says robot {msg.robot_id!r}, key says {robot_id!r}")
+                return
+            msg.robot_id = robot_id
+        if self._closing:
+            return
+        try:
+            callback(robot_id, msg)
         except Exception:
             self._stats.callback_error()
             log.exception("subscriber callback for %s raised", key)

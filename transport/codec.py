@@ -21,14 +21,15 @@ from __future__ import annotations
 import json
 import struct
 from collections.abc import Sequence
-from typing import Any, Literal
+from dataclasses import dataclass
+from typing import Any, Literal, get_args
 
 import cv2
 import numpy as np
-from pydantic import ValidationError
+from pydantic import BaseModel, PlainSerializer, ValidationError
 
 from transport.mapstream import MapApplyResult, MapStreamDecoder, MapStreamEncoder, decode_tile, encode_tile
-from transport.messages import BLOBS, BLOBS_USED, REGISTRY, WireMessage
+from transport.messages import BLOBS, BLOBS_USED, REGISTRY, WireMessage, _serialize_blob
 
 MAGIC = b"DRN1"
 """First four bytes of every drnav frame (format version 1)."""
@@ -64,23 +65,75 @@ def pack_frame(schema: str, header: bytes, blobs: Sequence[bytes] = ()) -> bytes
     )
 
 
-_PREFIX: dict[str, bytes] = {}
-"""Schema -> the constant start of its frames (magic, schema length, schema), built once per type."""
+def _has_blob(tp: Any, seen: set[type] | None = None) -> bool:
+    """Whether a type annotation can hold a ``Blob`` anywhere (a field, a list item, a nested model)."""
+    seen = set() if seen is None else seen
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        if tp in seen:
+            return False
+        seen.add(tp)
+        return any(
+            _has_blob(f.annotation, seen) or any(_is_blob_marker(m) for m in f.metadata)
+            for f in tp.model_fields.values()
+        )
+    if any(_is_blob_marker(m) for m in getattr(tp, "__metadata__", ())):
+        return True
+    return any(_has_blob(arg, seen) for arg in get_args(tp))
+
+
+def _is_blob_marker(meta: Any) -> bool:
+    return isinstance(meta, PlainSerializer) and meta.func is _serialize_blob
+
+
+@dataclass(frozen=True)
+class _Codec:
+    """What encoding and decoding one message type needs, resolved once per type."""
+
+    cls: type[WireMessage]
+    prefix: bytes
+    """The constant start of its frames: magic, schema length, schema."""
+    serializer: Any
+    validator: Any
+    blobs: bool
+    """The type has ``Blob`` fields somewhere; without them no (de)serialisation context is needed, which
+    saves about 0.4 µs a message."""
+
+
+_CODECS: dict[type, _Codec] = {}
+"""Message type -> its codec, for every registered message (built at import)."""
+_BY_TAG: dict[bytes, _Codec] = {}
+"""Schema string as it appears in the envelope (ASCII bytes) -> codec."""
+
+
+def _codec(cls: type[WireMessage]) -> _Codec:
+    c = _CODECS.get(cls)
+    if c is None:
+        if not (isinstance(cls, type) and issubclass(cls, WireMessage) and cls.SCHEMA):
+            raise TypeError(f"expected a drnav wire message, got {cls.__name__}")
+        c = _Codec(
+            cls=cls,
+            prefix=pack_frame(cls.SCHEMA, b"")[:-8],
+            serializer=cls.__pydantic_serializer__,
+            validator=cls.__pydantic_validator__,
+            blobs=_has_blob(cls),
+        )
+        _CODECS[cls] = c
+    return c
+
+
+for _spec in REGISTRY.values():
+    _BY_TAG[_spec.cls.SCHEMA.encode("ascii")] = _codec(_spec.cls)
 
 
 def encode(msg: WireMessage) -> bytes:
     """Serialise a message to one frame: JSON header, then its ``bytes`` fields as raw blobs."""
-    cls = type(msg)
-    if not isinstance(msg, WireMessage) or not cls.SCHEMA:
-        raise TypeError(f"expected a drnav wire message, got {cls.__name__}")
+    c = _CODECS.get(type(msg)) or _codec(type(msg))
+    if not c.blobs:  # the common small message: pydantic's Rust serialiser straight to bytes
+        head = c.serializer.to_json(msg, by_alias=True)
+        return b"".join((c.prefix, _LEN.pack(len(head)), head, _NO_BLOBS))
     blobs: list[bytes] = []
-    head = msg.model_dump_json(by_alias=True, context={BLOBS: blobs}).encode("utf-8")
-    if blobs:
-        return pack_frame(cls.SCHEMA, head, blobs)
-    prefix = _PREFIX.get(cls.SCHEMA)
-    if prefix is None:
-        prefix = _PREFIX[cls.SCHEMA] = pack_frame(cls.SCHEMA, b"")[:-8]
-    return b"".join((prefix, _LEN.pack(len(head)), head, _NO_BLOBS))
+    head = c.serializer.to_json(msg, by_alias=True, context={BLOBS: blobs})
+    return pack_frame(c.cls.SCHEMA, head, blobs)
 
 
 def split_frame(payload: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[str, bytes, list[bytes]]:
@@ -142,21 +195,47 @@ def _invalid(cls: type[WireMessage], e: ValidationError) -> DecodeError:
 
 def decode(payload: bytes | bytearray | memoryview, *, max_bytes: int = DEFAULT_MAX_BYTES) -> WireMessage:
     """Parse and validate one frame into its message; ``DecodeError`` for anything that is not one."""
-    schema, head, blobs = split_frame(bytes(payload), max_bytes=max_bytes)
+    if type(payload) is not bytes:
+        payload = bytes(payload)
+    n = len(payload)
+    if n > max_bytes or n < 13 or payload[:4] != MAGIC:
+        split_frame(payload, max_bytes=max_bytes)  # raises the matching DecodeError
+    tag_end = 5 + payload[4]
+    c = _BY_TAG.get(payload[5:tag_end])
+    if c is not None and tag_end + 4 <= n:
+        # Fast path for a frame without blobs (every small message): the same checks as split_frame.
+        (head_len,) = _LEN.unpack_from(payload, tag_end)
+        end = tag_end + 4 + head_len
+        if end + 4 == n and payload[end:] == _NO_BLOBS:
+            head = payload[tag_end + 4 : end]
+            if not c.blobs:
+                try:
+                    return c.validator.validate_json(head, strict=True)
+                except ValidationError as e:
+                    raise _invalid(c.cls, e) from None
+            return _validate(c, head, [])
+    schema, head, blobs = split_frame(payload, max_bytes=max_bytes)
     spec = REGISTRY.get(schema)
     if spec is None:
         raise DecodeError("unknown_schema", f"unknown message schema {schema!r}")
+    return _validate(_CODECS[spec.cls], head, blobs)
+
+
+def _validate(c: _Codec, head: bytes, blobs: list[bytes]) -> WireMessage:
+    """Validate a header against its type, resolving ``{"$blob": i}``; every blob must be used exactly once."""
+    if not c.blobs and blobs:
+        raise DecodeError("invalid", f"{len(blobs)} blobs sent, but {c.cls.__name__} has no binary fields")
     ctx: dict[str, Any] = {BLOBS: blobs, BLOBS_USED: []}
     try:
-        msg = spec.cls.model_validate_json(head, strict=True, context=ctx)
+        msg = c.validator.validate_json(head, strict=True, context=ctx)
     except ValidationError as e:
-        raise _invalid(spec.cls, e) from None
+        raise _invalid(c.cls, e) from None
     used = ctx[BLOBS_USED]
     if len(used) != len(blobs) or len(set(used)) != len(blobs):
         raise DecodeError(
             "invalid", f"{len(blobs)} blobs sent, {len(set(used))} used ({len(used)} references)"
         )
-    return msg
+    return msg  # type: ignore[no-any-return]
 
 
 def to_display(msg: WireMessage) -> dict[str, Any]:

@@ -14,6 +14,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
+_clock = time.perf_counter
+
 
 class BusHandle:
     """A declared subscription, queryable, token or watcher. ``close()`` is idempotent."""
@@ -102,7 +104,10 @@ class Worker:
     ):
         self._items: deque[tuple[Any, bool]] = deque()
         self._droppable = 0
-        self._cond = threading.Condition()
+        # ``with self._lock`` rather than ``with self._cond``: Condition.__enter__ is a Python-level call,
+        # about 70 ns more per use, twice per message.
+        self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
         self._queue_size = max(1, queue_size)
         self._handle = handle
         self._on_drop = on_drop
@@ -122,7 +127,7 @@ class Worker:
     def push(self, item: Any, droppable: bool) -> None:
         """Queue an item. Droppable items are bounded (the oldest goes); lossless ones are never dropped."""
         dropped = None
-        with self._cond:
+        with self._lock:
             if self.closing:
                 return
             if not self._items and not self._busy and self._inline_allowed and self._fast >= self.PROBATION:
@@ -146,15 +151,15 @@ class Worker:
 
     def _deliver(self, item: Any) -> None:
         """Run ``handle`` for one item (``_busy`` is set), then account for how long it took."""
-        outer = current_worker()
+        outer = getattr(_current, "worker", None)
         _current.worker = self
-        t0 = time.perf_counter()
+        t0 = _clock()
         try:
             self._handle(item)
         finally:
-            dt = time.perf_counter() - t0
+            dt = _clock() - t0
             _current.worker = outer
-            with self._cond:
+            with self._lock:
                 self._busy = False
                 self._fast = self._fast + 1 if dt <= self.INLINE_MAX_S else 0
                 if self._items or self.closing:  # the thread has work waiting for us, or stop() waits
@@ -162,7 +167,7 @@ class Worker:
 
     def _run(self) -> None:
         while True:
-            with self._cond:
+            with self._lock:
                 while (not self._items or self._busy) and not self.closing:
                     self._cond.wait(timeout=0.5)
                 if self.closing:
@@ -178,7 +183,7 @@ class Worker:
     def stop(self, timeout_s: float) -> None:
         """Drop what is queued and stop; waits up to ``timeout_s`` for a callback already running."""
         deadline = time.monotonic() + timeout_s
-        with self._cond:
+        with self._lock:
             self.closing = True
             self._items.clear()
             self._droppable = 0

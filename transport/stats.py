@@ -54,19 +54,22 @@ class StatsRecorder:
             ks = self._s.per_key[key] = KeyStats()
         return ks
 
-    def published(self) -> None:
+    def published(self, n: int = 1) -> None:
         with self._lock:
-            self._s.published += 1
+            self._s.published += n
 
+    # received() and delivered() run for every message: the per-key lookup is inlined.
     def received(self, key: str) -> None:
         with self._lock:
-            self._s.received += 1
-            self._key(key).received += 1
+            s = self._s
+            s.received += 1
+            (s.per_key.get(key) or self._key(key)).received += 1
 
     def delivered(self, key: str) -> None:
         with self._lock:
-            self._s.delivered += 1
-            self._key(key).delivered += 1
+            s = self._s
+            s.delivered += 1
+            (s.per_key.get(key) or self._key(key)).delivered += 1
 
     def dropped_decode(self, key: str, reason: str) -> None:
         with self._lock:
