@@ -52,15 +52,35 @@ def inflate(
     cost_scaling_factor: float = 3.0,
 ) -> np.ndarray:
     """Inflation costs (uint8, H x W) around the ``lethal`` cells; 0 beyond the inflation radius."""
+    return inflate_with_distance(lethal, res_m, robot_radius_m, inflation_radius_m, cost_scaling_factor)[0]
+
+
+def lethal_distance_m(lethal: np.ndarray, res_m: float) -> np.ndarray:
+    """float32 (H, W): metres between each cell centre and the nearest lethal cell centre (inf if none)."""
     lethal = np.asarray(lethal, dtype=bool)
     if not lethal.any():
-        return np.zeros(lethal.shape, dtype=np.uint8)
-    # distance between cell centres to the nearest lethal cell, metres
-    dist_m = ndimage.distance_transform_edt(~lethal) * res_m
+        return np.full(lethal.shape, np.inf, dtype=np.float32)
+    return (ndimage.distance_transform_edt(~lethal) * res_m).astype(np.float32)
+
+
+def inflate_with_distance(
+    lethal: np.ndarray,
+    res_m: float,
+    robot_radius_m: float = 0.22,
+    inflation_radius_m: float = 0.7,
+    cost_scaling_factor: float = 3.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`inflate` plus the distance transform it is computed from (see :func:`lethal_distance_m`)."""
+    lethal = np.asarray(lethal, dtype=bool)
+    if not lethal.any():
+        return np.zeros(lethal.shape, dtype=np.uint8), lethal_distance_m(lethal, res_m)
+    # distance between cell centres to the nearest lethal cell, metres (float64 for the costs, as before)
+    d64 = ndimage.distance_transform_edt(~lethal) * res_m
+    dist_m = d64.astype(np.float32)
     cell_radius = max(0, math.ceil(inflation_radius_m / res_m - 1e-9))
-    cost = inflation_cost(dist_m, robot_radius_m, cost_scaling_factor)
-    cost[dist_m > cell_radius * res_m + 1e-9] = FREE_SPACE
-    return cost
+    cost = inflation_cost(d64, robot_radius_m, cost_scaling_factor)
+    cost[d64 > cell_radius * res_m + 1e-9] = FREE_SPACE
+    return cost, dist_m
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,12 +89,18 @@ class Costmap:
 
     The array is copied and made read-only, so a planner's cache keyed on ``version`` cannot go stale through
     in-place edits. Give every changed map a new ``version`` (``with_cost`` does this); when omitted, a
-    process-unique version is drawn."""
+    process-unique version is drawn.
+
+    ``clearance_m`` (optional, float32 H x W) is the distance from each cell centre to the nearest lethal cell
+    centre, metres. ``from_occupancy`` keeps the distance transform its inflation is computed from, so the
+    medial-axis planner's clearance-aware weights cost nothing extra; otherwise (and after ``with_cost``) it
+    is None and :meth:`lethal_clearance_m` computes it from the lethal cells on first use."""
 
     cost: np.ndarray
     res_m: float
     origin_xy_m: tuple[float, float]
     version: int = -1
+    clearance_m: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         c = np.asarray(self.cost)
@@ -92,6 +118,20 @@ class Costmap:
         object.__setattr__(self, "origin_xy_m", (float(self.origin_xy_m[0]), float(self.origin_xy_m[1])))
         if self.version < 0:
             object.__setattr__(self, "version", next_version())
+        if self.clearance_m is not None:
+            d = np.array(self.clearance_m, dtype=np.float32, copy=True, order="C")
+            if d.shape != c.shape:
+                raise ValueError(f"Costmap.clearance_m shape {d.shape} != cost shape {c.shape}")
+            d.flags.writeable = False
+            object.__setattr__(self, "clearance_m", d)
+
+    def lethal_clearance_m(self) -> np.ndarray:
+        """``clearance_m``, computed from the lethal (254) cells and kept when the map did not carry it."""
+        if self.clearance_m is None:
+            d = lethal_distance_m(self.cost == LETHAL, self.res_m)
+            d.flags.writeable = False
+            object.__setattr__(self, "clearance_m", d)
+        return self.clearance_m  # type: ignore[return-value]
 
     @classmethod
     def from_occupancy(
@@ -111,12 +151,16 @@ class Costmap:
         st = occ.state
         lethal = st >= lethal_threshold
         unknown = st == UNKNOWN
-        infl = inflate(lethal, occ.res_m, robot_radius_m, inflation_radius_m, cost_scaling_factor)
+        infl, dist_m = inflate_with_distance(
+            lethal, occ.res_m, robot_radius_m, inflation_radius_m, cost_scaling_factor
+        )
         cost = infl.copy()
         # unknown cells keep NO_INFORMATION unless the robot's footprint would already touch an obstacle
         cost[unknown & (infl < INSCRIBED)] = NO_INFORMATION
         cost[lethal] = LETHAL
-        return cls(cost=cost, res_m=occ.res_m, origin_xy_m=occ.origin_xy_m, version=version)
+        return cls(
+            cost=cost, res_m=occ.res_m, origin_xy_m=occ.origin_xy_m, version=version, clearance_m=dist_m
+        )
 
     @property
     def shape(self) -> tuple[int, int]:

@@ -101,25 +101,26 @@ def endpoint_cell(costmap_shape: tuple[int, int], uv: np.ndarray) -> tuple[int, 
     return None
 
 
-def segments_clear(trav: np.ndarray, p0_uv: np.ndarray, p1_uv: np.ndarray) -> np.ndarray:
-    """Vectorised :func:`line_of_sight` for M segments (M, 2) -> (M,) bool, with the same exact rules.
+def segments_cells(
+    shape: tuple[int, int], p0_uv: np.ndarray, p1_uv: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The cells M segments cross, as padded (M, K) arrays: ``(ci, cj, weight, in_bounds)``.
 
     Every segment is split at its grid-line crossings strictly inside (0, 1); each piece's midpoint names a
-    crossed cell; pieces of zero length (a crossing exactly through a grid corner) are skipped, and the
-    diagonal step they leave must pass the corner rule."""
+    crossed cell. Pieces of zero length (a crossing exactly through a grid corner, or padding) repeat the
+    previous real cell and have ``weight`` 0; real pieces weigh their share of the segment's length. Cell
+    indices are clipped into the grid; ``in_bounds`` (M,) says whether every real cell was inside it."""
     p0 = np.asarray(p0_uv, dtype=np.float64).reshape(-1, 2)
     p1 = np.asarray(p1_uv, dtype=np.float64).reshape(-1, 2)
     m = len(p0)
-    if m == 0:
-        return np.zeros(0, dtype=bool)
-    h, w = trav.shape
+    h, w = shape
     d = p1 - p0
     lo = np.floor(np.minimum(p0, p1)) + 1.0
     counts = np.maximum(np.ceil(np.maximum(p0, p1)) - lo, 0.0).astype(np.int64)  # grid lines strictly between
     ts = [np.zeros((m, 1)), np.ones((m, 1))]
     with np.errstate(divide="ignore", invalid="ignore"):
         for ax in (0, 1):
-            k = int(counts[:, ax].max())
+            k = int(counts[:, ax].max()) if m else 0
             if k == 0:
                 continue
             ar = np.arange(k)[None, :]
@@ -129,6 +130,7 @@ def segments_clear(trav: np.ndarray, p0_uv: np.ndarray, p1_uv: np.ndarray) -> np
     t_all = np.sort(np.concatenate(ts, axis=1), axis=1)  # NaN padding sorts last
     valid = t_all[:, 1:] > t_all[:, :-1]
     tm = np.where(valid, 0.5 * (t_all[:, 1:] + t_all[:, :-1]), 0.0)
+    weight = np.where(valid, t_all[:, 1:] - t_all[:, :-1], 0.0)
     ci = np.floor(p0[:, 1:2] + tm * d[:, 1:2]).astype(np.int64)
     cj = np.floor(p0[:, 0:1] + tm * d[:, 0:1]).astype(np.int64)
     if not valid.all():  # forward-fill skipped pieces with the previous real cell (piece 0 is always real)
@@ -138,7 +140,26 @@ def segments_clear(trav: np.ndarray, p0_uv: np.ndarray, p1_uv: np.ndarray) -> np
     ok = (ci.min(axis=1) >= 0) & (cj.min(axis=1) >= 0) & (ci.max(axis=1) < h) & (cj.max(axis=1) < w)
     ci = np.minimum(np.maximum(ci, 0), h - 1)
     cj = np.minimum(np.maximum(cj, 0), w - 1)
-    ok &= trav[ci, cj].all(axis=1)
+    return ci, cj, weight, ok
+
+
+def segments_clear(trav: np.ndarray, p0_uv: np.ndarray, p1_uv: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`line_of_sight` for M segments (M, 2) -> (M,) bool, with the same exact rules.
+
+    The crossed cells come from :func:`segments_cells`; pieces of zero length (a crossing exactly through a
+    grid corner) are skipped, and the diagonal step they leave must pass the corner rule."""
+    if len(np.asarray(p0_uv).reshape(-1, 2)) == 0:
+        return np.zeros(0, dtype=bool)
+    ci, cj, _, ok = segments_cells(trav.shape, p0_uv, p1_uv)
+    return crossed_cells_clear(trav, ci, cj, ok)
+
+
+def crossed_cells_clear(
+    trav: np.ndarray, ci: np.ndarray, cj: np.ndarray, in_bounds: np.ndarray
+) -> np.ndarray:
+    """(M,) bool: the rows of :func:`segments_cells` output that stay traversable under the corner rule."""
+    h, w = trav.shape
+    ok = in_bounds & trav[ci, cj].all(axis=1)
     di, dj = ci[:, 1:] - ci[:, :-1], cj[:, 1:] - cj[:, :-1]
     diag = (di != 0) & (dj != 0)
     if diag.any():
@@ -149,6 +170,14 @@ def segments_clear(trav: np.ndarray, p0_uv: np.ndarray, p1_uv: np.ndarray) -> np
         bad = ~(trav[ni, pj] | trav[pi, nj])
         ok[r[bad]] = False
     return ok
+
+
+def segments_min(values: np.ndarray, p0_uv: np.ndarray, p1_uv: np.ndarray) -> np.ndarray:
+    """(M,) minimum of ``values`` over the cells each segment crosses (-inf for a segment leaving the grid)."""
+    if len(np.asarray(p0_uv).reshape(-1, 2)) == 0:
+        return np.zeros(0)
+    ci, cj, _, ok = segments_cells(values.shape, p0_uv, p1_uv)
+    return np.where(ok, values[ci, cj].min(axis=1), -np.inf)
 
 
 def string_pull(trav: np.ndarray, pts_uv: np.ndarray, max_skip: int = 64) -> np.ndarray:

@@ -8,15 +8,19 @@ Construction (per query):
 2. that component is thinned to its skeleton (Zhang's method, ``skimage.morphology.skeletonize``, which measured
    fastest here; see docs/planners.md);
 3. start and goal under ``straight_line_m`` apart with a clear line: the straight line, as the plugin does;
-4. otherwise p_entry / p_exit are the skeleton cells closest to the robot / the goal that see it along a straight
-   line inside the traversable set, and the path is robot -> p_entry (line), p_entry -> p_exit (Dijkstra on
-   the 8-connected skeleton graph; an edge costs its length times the mean cell penalty of its two cells),
-   p_exit -> goal (line).
+4. otherwise p_entry / p_exit are skeleton cells that see the robot / the goal along a straight line inside the
+   traversable set, and the path is robot -> p_entry (line), p_entry -> p_exit (Dijkstra on the 8-connected
+   skeleton graph), p_exit -> goal (line). With ``endpoint_choice="nearest"`` they are the nearest such cells
+   (the paper); with ``"cost"`` (the default) they are the pair among the visible cells within
+   ``endpoint_radius_m`` with the least total cost, lines costed ``line_weight`` times dearer per metre than
+   the skeleton, so the path no longer walks back to the nearest skeleton cell behind the robot.
+
+Measured additions (docs/planners.md): clearance-aware edge weights (``clearance_weight``), clearance-bounded
+shortcutting of the skeleton chain (``shortcut_clearance_frac``), staircase smoothing, optional end trimming.
 
 Caches: the traversable set and components per map version; skeleton + CSR graph per (version, component);
-the Dijkstra tree toward p_exit per (version, component, p_exit), so an agent replanning to the same goal from
-a new pose pays only the entry search and a predecessor walk. No Python loop visits pixels: graph edges come
-from shifted boolean arrays.
+the Dijkstra tree from the goal per (version, component, goal point), so an agent replanning to the same goal
+from a new pose pays only the entry search and a predecessor walk. No Python loop visits pixels.
 """
 
 from __future__ import annotations
@@ -24,26 +28,25 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
-from scipy import sparse
-from scipy.sparse import csgraph
-from skimage.graph import MCP_Geometric
-from skimage.morphology import skeletonize
 
 from agent.planning.cache import VersionCache
 from agent.planning.costmap import Costmap
-from agent.planning.grid_ops import (
-    cell_penalty,
-    line_of_sight,
-    neighbour_offsets,
-    segments_clear,
-    smooth_chain,
-    string_pull,
-)
-from agent.planning.query import MapData, build_map_data, elapsed_ms, prepare
+from agent.planning.grid_ops import line_of_sight, smooth_chain
+from agent.planning.query import MapData, Query, build_map_data, elapsed_ms, prepare
 from agent.planning.result import PlanResult, PlanStatus
+from agent.planning.skeleton import SkeletonGraph, Tree, build_skeleton_graph, dijkstra_from_root, with_root
+from agent.planning.skeleton_ends import (
+    LineWeights,
+    clearance_shortcut,
+    grid_link,
+    nearest_visible,
+    trim_ends,
+    visible_within,
+)
+
+ENDPOINT_CHOICES = ("nearest", "cost")
 
 
 @dataclass(frozen=True)
@@ -56,170 +59,50 @@ class MedialAxisConfig:
     unknown_penalty: float = 4.0
     """Step-length multiplier inside unknown (255) cells: entering unexplored space costs this much more."""
     cost_weight: float = 1.0
-    """Edge weight = length * (1 + cost_weight * cost / 252), averaged over the edge's two cells."""
+    """Cell penalty = 1 + cost_weight * cost / 252; an edge costs its length times its two cells' mean."""
+    clearance_weight: float = 1.0
+    """Penalty factor 1 + clearance_weight * max(0, 1 - clearance / clearance_ref_m) per cell, so the search
+    prefers wide corridors where the Nav2 cost (zero beyond the inflation radius) is flat. > 0 computes a
+    distance transform of the component on a cold query."""
+    clearance_ref_m: float = 2.5
+    """Clearance at and above which a cell carries no clearance penalty."""
     straight_line_m: float = 2.0
     """Use the straight line when start and goal are closer than this and see each other."""
+    endpoint_choice: str = "cost"
+    """"nearest": p_entry / p_exit are the nearest visible skeleton cells (the paper). "cost": the pair of
+    visible cells within ``endpoint_radius_m`` minimising line + skeleton path + line cost."""
+    endpoint_radius_m: float = 3.0
+    """Visible skeleton cells this close to the start / goal are p_entry / p_exit candidates ("cost")."""
+    line_weight: float = 1.3
+    """Per-metre cost of the straight entry / exit lines relative to the skeleton's ("cost"): > 1 keeps the
+    path on the medial axis instead of cutting across rooms."""
+    shortcut_clearance_frac: float = 0.0
+    """> 0: straighten the skeleton chain with shortcuts whose minimum clearance is at least this fraction of
+    the minimum clearance of the chain cells they replace (replaces the staircase smoothing)."""
+    shortcut_max_cells: int = 64
+    """Longest shortcut, in chain cells."""
     smooth_window_cells: int = 6
-    """Straighten the skeleton staircase by keeping every n-th skeleton cell where the shortcut is clear
-    (0 or 1 = keep every cell). Small strides keep the path on the medial axis."""
+    """Without clearance shortcutting: straighten the skeleton staircase by keeping every n-th skeleton cell
+    where the shortcut is clear (0 or 1 = keep every cell)."""
     trim_ends_m: float = 0.0
-    """Deviation from the paper, off by default: drop skeleton cells at the start (goal) end of the chain, up to
-    this far along it, when the start (goal) sees a later (earlier) chain cell directly, so the path does not
-    walk back to the nearest skeleton cell before heading off. 1.0 m cuts the mean length ratio by 0.05-0.1
-    for a few percent of clearance (docs/planners.md)."""
+    """Drop skeleton cells at the start (goal) end of the chain, up to this far along it, when the start
+    (goal) sees a later (earlier) chain cell directly (off by default)."""
     max_entry_candidates: int = 4096
-    """Nearest skeleton cells tried for p_entry / p_exit before giving up."""
+    """Skeleton cells tried for p_entry / p_exit before giving up."""
     cache_size: int = 4
     """Skeleton graphs kept (one per map version and component)."""
     tree_cache_size: int = 8
-    """Dijkstra trees kept (one per map version, component and p_exit)."""
+    """Dijkstra trees kept (one per map version, component and goal)."""
 
 
 @dataclass(frozen=True)
-class SkeletonGraph:
-    """The skeleton of one component (crop coordinates) and its 8-connected weighted graph."""
+class _Ends:
+    """The skeleton nodes a query may enter / leave by, with their line costs and any grid link."""
 
-    box: tuple[slice, slice]
-    mask: np.ndarray
-    """bool crop: skeleton cells."""
-    node_ij: np.ndarray
-    """(n, 2) int64 full-map [i, j] of each node."""
-    graph: sparse.csr_matrix
-    """Symmetric (both directions stored), so csgraph runs with ``directed=True`` and skips a copy."""
-    skeleton_ms: float
-    """Time spent in skeletonize alone, for the benchmark."""
-
-    @cached_property
-    def node_comp(self) -> np.ndarray:
-        """(n,) connected component of each node inside the skeleton graph (only needed when p_entry and the
-        goal's nearest visible node turn out to be disconnected, so computed lazily)."""
-        if len(self.node_ij) == 0:
-            return np.zeros(0, dtype=np.int32)
-        _, comp = csgraph.connected_components(self.graph, directed=True, connection="strong")
-        return comp.astype(np.int32)
-
-    @cached_property
-    def node_uv(self) -> np.ndarray:
-        """(n, 2) grid coordinates (u, v) of the node centres."""
-        return np.column_stack([self.node_u, self.node_v])
-
-    @cached_property
-    def node_u(self) -> np.ndarray:
-        return self.node_ij[:, 1] + 0.5
-
-    @cached_property
-    def node_v(self) -> np.ndarray:
-        return self.node_ij[:, 0] + 0.5
-
-
-def build_skeleton_graph(
-    costmap: Costmap, md: MapData, component: int, cfg: MedialAxisConfig
-) -> SkeletonGraph:
-    box = md.box(component)
-    comp = md.labels[box] == component
-    t0 = time.perf_counter()
-    skel = skeletonize(comp)
-    skel_ms = elapsed_ms(t0)
-    h, w = skel.shape
-    nodes = np.flatnonzero(skel)
-    n = len(nodes)
-    ii, jj = np.divmod(nodes, w)
-    pen = cell_penalty(costmap.cost[box][ii, jj], cfg.cost_weight, cfg.unknown_penalty)
-    idx = np.full(h * w, -1, dtype=np.int32)
-    idx[nodes] = np.arange(n, dtype=np.int32)
-    # (n, 8) neighbour table, node-major, so flattening it gives CSR order directly (no COO sort)
-    nbr = np.full((n, 8), -1, dtype=np.int64)
-    wt = np.zeros((n, 8))
-    for k, (di, dj, step) in enumerate(neighbour_offsets(both_ways=True)):
-        ni, nj = ii + di, jj + dj
-        inside = (ni >= 0) & (ni < h) & (nj >= 0) & (nj < w)
-        b_ = np.where(inside, idx[np.where(inside, ni * w + nj, 0)], -1)
-        if di and dj:  # no corner cutting: one of the two edge-adjacent cells must be traversable
-            corner = comp[np.clip(ni, 0, h - 1), jj] | comp[ii, np.clip(nj, 0, w - 1)]
-            b_ = np.where(corner, b_, -1)
-        nbr[:, k] = b_
-        wt[:, k] = step * costmap.res_m * 0.5 * (pen + pen[np.maximum(b_, 0)])
-    has = nbr >= 0
-    indptr = np.concatenate([[0], np.cumsum(has.sum(axis=1))])
-    graph = sparse.csr_matrix((wt[has], nbr[has], indptr), shape=(n, n))
-    node_ij = np.column_stack([ii + box[0].start, jj + box[1].start]).astype(np.int64)
-    return SkeletonGraph(box, skel, node_ij, graph, skel_ms)
-
-
-def _nearest_visible(
-    trav: np.ndarray, sg: SkeletonGraph, allowed: np.ndarray | None, p_uv: np.ndarray, max_candidates: int
-) -> int:
-    """Index of the skeleton node nearest ``p_uv`` with a clear straight line to it, or -1."""
-    d2 = (sg.node_u - p_uv[0]) ** 2 + (sg.node_v - p_uv[1]) ** 2
-    n_ok = len(d2)
-    if allowed is not None:
-        d2 = np.where(allowed, d2, np.inf)
-        n_ok = int(allowed.sum())
-    if n_ok == 0:
-        return -1
-    centres = sg.node_uv
-    cand = np.arange(len(d2))
-    limit = min(n_ok, max_candidates)
-    limit = min(len(cand), max_candidates)
-    # widen a partial sort (32, 256, 2048, ...) instead of sorting every node: the nearest few usually see it
-    done = 0
-    k = min(limit, 32)
-    while done < limit:
-        part = np.argpartition(d2, k - 1)[:k] if k < len(d2) else np.arange(len(d2))
-        part = part[np.argsort(d2[part], kind="stable")][done:k]
-        vis = segments_clear(trav, np.repeat(p_uv[None, :], len(part), axis=0), centres[part])
-        if vis.any():
-            return int(cand[part[np.argmax(vis)]])
-        done = k
-        k = min(limit, k * 8)
-    return -1
-
-
-def _grid_link(
-    md: MapData, sg: SkeletonGraph, component: int, p_uv: np.ndarray, allowed: np.ndarray | None
-) -> tuple[int, np.ndarray]:
-    """Fallback when no skeleton cell is in line of sight (a start tucked into a corner pocket): the
-    shortest 4-connected path through the component to the nearest allowed skeleton cell, pulled straight.
-
-    Returns ``(node, polyline)`` with the polyline (K, 2) in grid units from ``p_uv`` to the node's centre,
-    or ``(-1, empty)``."""
-    box = sg.box
-    comp = md.labels[box] == component
-    costs = np.where(comp, 1.0, np.inf)
-    mcp = MCP_Geometric(costs, fully_connected=False)  # 4-connected: no corner cutting
-    pi, pj = int(np.floor(p_uv[1])) - box[0].start, int(np.floor(p_uv[0])) - box[1].start
-    nodes = np.arange(len(sg.node_ij)) if allowed is None else np.flatnonzero(allowed)
-    if len(nodes) == 0:
-        return -1, np.zeros((0, 2))
-    local = sg.node_ij[nodes] - [box[0].start, box[1].start]
-    cum, _ = mcp.find_costs([(pi, pj)], ends=[tuple(x) for x in local], find_all_ends=False)
-    reach = cum[local[:, 0], local[:, 1]]
-    if not np.isfinite(reach).any():
-        return -1, np.zeros((0, 2))
-    k = int(np.argmin(reach))
-    cells = np.asarray(mcp.traceback(tuple(local[k])), dtype=np.float64)
-    uv = np.column_stack([cells[:, 1] + box[1].start + 0.5, cells[:, 0] + box[0].start + 0.5])
-    uv = np.concatenate([p_uv[None, :], uv])
-    return int(nodes[k]), string_pull(md.trav, uv)
-
-
-def _trim_ends(
-    trav: np.ndarray, chain_uv: np.ndarray, start_uv: np.ndarray | None, goal_uv: np.ndarray | None, k: int
-) -> np.ndarray:
-    """Cut the chain's ends where the start (goal) sees a cell further along (earlier) within ``k`` cells."""
-    lo, hi = 0, len(chain_uv) - 1
-    if start_uv is not None:
-        cand = np.arange(1, min(k, hi) + 1)
-        vis = segments_clear(trav, np.repeat(start_uv[None, :], len(cand), axis=0), chain_uv[cand])
-        if vis.any():
-            lo = int(cand[np.flatnonzero(vis)[-1]])
-    if goal_uv is not None:
-        cand = np.arange(max(lo, hi - k), hi)
-        if len(cand):
-            vis = segments_clear(trav, chain_uv[cand], np.repeat(goal_uv[None, :], len(cand), axis=0))
-            if vis.any():
-                hi = int(cand[np.flatnonzero(vis)[0]])
-    return chain_uv[lo : hi + 1]
+    nodes: np.ndarray
+    cost: np.ndarray
+    link: np.ndarray | None
+    """Grid-link polyline (grid units) when no node was in line of sight, else None."""
 
 
 class MedialAxisPlanner:
@@ -228,18 +111,31 @@ class MedialAxisPlanner:
     name = "medial-axis"
 
     def __init__(self, **config: object) -> None:
-        self.config = MedialAxisConfig(**config)  # type: ignore[arg-type]
-        if (
-            self.config.straight_line_m < 0
-            or self.config.cost_weight < 0
-            or self.config.max_entry_candidates < 1
-        ):
+        self.config = cfg = MedialAxisConfig(**config)  # type: ignore[arg-type]
+        if cfg.straight_line_m < 0 or cfg.cost_weight < 0 or cfg.max_entry_candidates < 1:
             raise ValueError("straight_line_m and cost_weight must be >= 0, max_entry_candidates >= 1")
-        if self.config.trim_ends_m < 0:
-            raise ValueError(f"trim_ends_m must be >= 0, got {self.config.trim_ends_m}")
+        if cfg.trim_ends_m < 0:
+            raise ValueError(f"trim_ends_m must be >= 0, got {cfg.trim_ends_m}")
+        if cfg.endpoint_choice not in ENDPOINT_CHOICES:
+            raise ValueError(
+                f"endpoint_choice must be one of {ENDPOINT_CHOICES}, got {cfg.endpoint_choice!r}"
+            )
+        if cfg.line_weight < 1 or cfg.endpoint_radius_m < 0 or cfg.clearance_weight < 0:
+            raise ValueError("line_weight must be >= 1, endpoint_radius_m and clearance_weight >= 0")
+        if (
+            cfg.clearance_ref_m <= 0
+            or not (0 <= cfg.shortcut_clearance_frac <= 1)
+            or cfg.shortcut_max_cells < 2
+        ):
+            raise ValueError(
+                "clearance_ref_m > 0, shortcut_clearance_frac in [0, 1], shortcut_max_cells >= 2"
+            )
         self._maps: VersionCache[MapData] = VersionCache(2)
-        self._skels: VersionCache[SkeletonGraph] = VersionCache(self.config.cache_size)
-        self._trees: VersionCache[_Tree] = VersionCache(self.config.tree_cache_size)
+        self._skels: VersionCache[SkeletonGraph] = VersionCache(cfg.cache_size)
+        self._trees: VersionCache[Tree] = VersionCache(cfg.tree_cache_size)
+        self._line_weights = LineWeights(
+            cfg.cost_weight, cfg.unknown_penalty, cfg.clearance_weight, cfg.clearance_ref_m, cfg.line_weight
+        )
 
     def _map_data(self, costmap: Costmap) -> tuple[MapData, bool]:
         return self._maps.get_or_build(
@@ -250,9 +146,20 @@ class MedialAxisPlanner:
 
     def skeleton(self, costmap: Costmap, component: int) -> tuple[SkeletonGraph, bool]:
         md, _ = self._map_data(costmap)
-        key = component
+        cfg = self.config
         return self._skels.get_or_build(
-            costmap, key, lambda: build_skeleton_graph(costmap, md, component, self.config)
+            costmap,
+            component,
+            lambda: build_skeleton_graph(
+                costmap,
+                md,
+                component,
+                cfg.cost_weight,
+                cfg.unknown_penalty,
+                cfg.clearance_weight,
+                cfg.clearance_ref_m,
+                need_clearance=cfg.shortcut_clearance_frac > 0,
+            ),
         )
 
     def skeleton_mask(self, costmap: Costmap, start_xy_m: tuple[float, float]) -> np.ndarray | None:
@@ -265,6 +172,68 @@ class MedialAxisPlanner:
         out = np.zeros(costmap.shape, dtype=bool)
         out[sg.box] = sg.mask
         return out
+
+    def _ends(
+        self,
+        costmap: Costmap,
+        md: MapData,
+        sg: SkeletonGraph,
+        q: Query,
+        p_uv: np.ndarray,
+        allowed: np.ndarray | None,
+    ) -> _Ends | None:
+        cfg = self.config
+        if cfg.endpoint_choice == "nearest":
+            k = nearest_visible(md.trav, sg, allowed, p_uv, cfg.max_entry_candidates)
+            nodes = np.array([k] if k >= 0 else [], dtype=np.int64)
+            cost = np.zeros(len(nodes))
+        else:
+            radius = cfg.endpoint_radius_m / costmap.res_m
+            nodes, cost = visible_within(
+                costmap, md.trav, sg, allowed, p_uv, radius, cfg.max_entry_candidates, self._line_weights
+            )
+        if len(nodes) == 0:
+            k, link = grid_link(md, sg, q.component, p_uv, allowed)
+            if k < 0:
+                return None
+            return _Ends(np.array([k]), np.zeros(1), link)
+        return _Ends(nodes, cost, None)
+
+    def _tree(
+        self,
+        costmap: Costmap,
+        sg: SkeletonGraph,
+        key: object,
+        exits: _Ends,
+        entries: _Ends,
+        bound: float,
+    ) -> tuple[Tree, int, bool]:
+        """The Dijkstra tree from the goal's virtual node, grown until the cheapest entry is settled.
+
+        Dijkstra stops at a cost limit, grown 4x from ``bound`` until the best entry's total cost is within
+        it (so it is optimal): a short query then settles only the nearby part of a large skeleton. Trees are
+        cached with their limit and grown on reuse. Returns (tree, entry index or -1, built)."""
+        graph = None
+        total = sg.total_weight + float(exits.cost.max())
+
+        def build(limit: float) -> Tree:
+            nonlocal graph
+            if graph is None:
+                graph = with_root(sg, exits.nodes, exits.cost)
+            return dijkstra_from_root(graph, limit, total)
+
+        tree, built = self._trees.get_or_build(costmap, key, lambda: build(bound))
+        while True:
+            tot = entries.cost + tree.dist[entries.nodes]
+            k = int(np.argmin(tot))
+            if tot[k] <= tree.limit:
+                return tree, k, built
+            if math.isinf(tree.limit):
+                return tree, -1, built
+            grown = max(bound, tree.limit * 4.0)
+            tree = build(grown)
+            self._trees.put(costmap, key, tree)
+            built = True
 
     def plan(
         self,
@@ -287,65 +256,56 @@ class MedialAxisPlanner:
             return PlanResult.success(path, elapsed_ms(t0), self.name, cold=False, straight=True)
         sg, cold = self.skeleton(costmap, q.component)
         cold = cold or cold_map
-        n = len(sg.node_ij)
-        if n == 0:
+        if len(sg.node_ij) == 0:
             return PlanResult.failure(
                 PlanStatus.NO_SKELETON, "the start's component has no skeleton", elapsed_ms(t0), self.name
             )
-        head: np.ndarray | None = None  # grid links used when no skeleton cell is in line of sight
-        tail: np.ndarray | None = None
-        entry = _nearest_visible(md.trav, sg, None, q.start_uv, cfg.max_entry_candidates)
-        if entry < 0:
-            entry, head = _grid_link(md, sg, q.component, q.start_uv, None)
-            if entry < 0:
-                return PlanResult.failure(
-                    PlanStatus.UNREACHABLE,
-                    "no skeleton cell reachable from the start",
-                    elapsed_ms(t0),
-                    self.name,
-                )
-        exit_ = _nearest_visible(md.trav, sg, None, target_uv, cfg.max_entry_candidates)
-        tree: _Tree | None = None
+
+        def fail(why: str) -> PlanResult:
+            return PlanResult.failure(PlanStatus.UNREACHABLE, why, elapsed_ms(t0), self.name)
+
+        entries = self._ends(costmap, md, sg, q, q.start_uv, None)
+        if entries is None:
+            return fail("no skeleton cell reachable from the start")
+        exits = self._ends(costmap, md, sg, q, target_uv, None)
+        tree_key: tuple = (q.component, target_uv.tobytes(), cfg.endpoint_choice, -1)
+        if cfg.endpoint_choice == "nearest" and exits is not None:
+            tree_key = (q.component, int(exits.nodes[0]), "nearest", -1)
+        k = -1
         cold_tree = False
-        if exit_ >= 0:
-            bound = 2.0 * float(np.hypot(*(sg.node_uv[entry] - sg.node_uv[exit_]))) * costmap.res_m + 1.0
-            tree, cold_tree = self._tree_reaching(costmap, sg, q.component, exit_, entry, bound)
-        if tree is None:  # the goal's nearest visible node is on a skeleton piece the entry cannot reach
-            same = sg.node_comp == sg.node_comp[entry]
-            exit_ = _nearest_visible(md.trav, sg, same, target_uv, cfg.max_entry_candidates)
-            if exit_ < 0:
-                exit_, tail = _grid_link(md, sg, q.component, target_uv, same)
-                if exit_ < 0:
-                    return PlanResult.failure(
-                        PlanStatus.UNREACHABLE,
-                        "no skeleton cell connected to the start's entry point reaches the goal",
-                        elapsed_ms(t0),
-                        self.name,
-                    )
-                tail = tail[::-1]
-            tree, cold_tree = self._tree_reaching(costmap, sg, q.component, exit_, entry, math.inf)
-            assert tree is not None  # same graph component: always reachable
-        pred = tree.pred
+        if exits is not None:
+            seg = sg.node_uv[entries.nodes[0]] - sg.node_uv[exits.nodes[0]]
+            bound = 2.0 * float(np.hypot(*seg)) * costmap.res_m + 1.0
+            tree, k, cold_tree = self._tree(costmap, sg, tree_key, exits, entries, bound)
+        if k < 0:  # the goal's visible nodes lie on a skeleton piece the start's cannot reach
+            near = int(entries.nodes[np.argmin(entries.cost)])
+            entries = _Ends(np.array([near]), np.zeros(1), entries.link)
+            piece = int(sg.node_comp[near])
+            exits = self._ends(costmap, md, sg, q, target_uv, sg.node_comp == piece)
+            if exits is None:
+                return fail("no skeleton cell connected to the start's entry point reaches the goal")
+            tree_key = (q.component, target_uv.tobytes(), cfg.endpoint_choice, piece)
+            tree, k, cold_tree = self._tree(costmap, sg, tree_key, exits, entries, math.inf)
+            if k < 0:  # cannot happen: same skeleton piece; kept as a guard against a bug
+                return fail("skeleton graph walk broke")
+        entry = int(entries.nodes[k])
+        root = len(sg.node_ij)
         chain = [entry]
         cur = entry
-        while cur != exit_:
-            cur = int(pred[cur])
-            if cur < 0:  # cannot happen once the entry is reached; kept as a guard against a bug
-                return PlanResult.failure(
-                    PlanStatus.UNREACHABLE, "skeleton graph walk broke", elapsed_ms(t0), self.name
-                )
+        while True:
+            cur = int(tree.pred[cur])
+            if cur == root:
+                break
+            if cur < 0:  # cannot happen once the entry is settled; kept as a guard against a bug
+                return fail("skeleton graph walk broke")
             chain.append(cur)
+        exit_ = chain[-1]
+        tail = exits.link[::-1] if exits.link is not None and exit_ == int(exits.nodes[0]) else None
+        head = entries.link
         skel_uv = sg.node_ij[np.asarray(chain)][:, ::-1] + 0.5
-        trim_cells = int(round(cfg.trim_ends_m / costmap.res_m))
-        if trim_cells > 0 and len(skel_uv) > 2:
-            skel_uv = _trim_ends(
-                md.known_trav,
-                skel_uv,
-                q.start_uv if head is None else None,
-                target_uv if tail is None else None,
-                trim_cells,
-            )
-        skel_uv = smooth_chain(md.known_trav, skel_uv, cfg.smooth_window_cells)
+        skel_uv = self._straighten(
+            costmap, md, sg, skel_uv, q.start_uv, target_uv, head is None, tail is None
+        )
         uv = np.concatenate(
             [
                 q.start_uv[None, :] if head is None else head[:-1],
@@ -363,41 +323,39 @@ class MedialAxisPlanner:
             straight=False,
             grid_link=head is not None or tail is not None,
             skeleton_ms=sg.skeleton_ms if cold else 0.0,
-            skeleton_cells=n,
+            skeleton_cells=len(sg.node_ij),
         )
 
-    def _tree_reaching(
-        self, costmap: Costmap, sg: SkeletonGraph, component: int, exit_node: int, entry: int, bound: float
-    ) -> tuple[_Tree | None, bool]:
-        """A Dijkstra tree rooted at ``exit_node`` that reaches ``entry``, or None if nothing does.
-
-        Dijkstra stops at a cost limit, doubled from ``bound`` until the entry is settled: a short query then
-        settles only the nearby part of a large skeleton. Trees are cached with their limit and grown on reuse."""
-        key = (component, exit_node)
-        tree, built = self._trees.get_or_build(costmap, key, lambda: _dijkstra(sg, exit_node, bound))
-        while not np.isfinite(tree.dist[entry]):
-            if math.isinf(tree.limit):
-                return None, built
-            grown = max(bound, tree.limit * 4.0)
-            tree = _dijkstra(sg, exit_node, grown if grown < tree.total_weight else math.inf)
-            self._trees.put(costmap, key, tree)
-            built = True
-        return tree, built
-
-
-@dataclass(frozen=True)
-class _Tree:
-    pred: np.ndarray
-    dist: np.ndarray
-    limit: float
-    total_weight: float
-
-
-def _dijkstra(sg: SkeletonGraph, root: int, limit: float) -> _Tree:
-    total = float(sg.graph.data.sum())
-    if limit >= total:
-        limit = math.inf
-    dist, pred = csgraph.dijkstra(
-        sg.graph, directed=True, indices=root, return_predecessors=True, limit=limit
-    )
-    return _Tree(pred=pred, dist=dist, limit=limit, total_weight=total)
+    def _straighten(
+        self,
+        costmap: Costmap,
+        md: MapData,
+        sg: SkeletonGraph,
+        skel_uv: np.ndarray,
+        start_uv: np.ndarray,
+        target_uv: np.ndarray,
+        trim_start: bool,
+        trim_goal: bool,
+    ) -> np.ndarray:
+        cfg = self.config
+        trim_cells = int(round(cfg.trim_ends_m / costmap.res_m))
+        if trim_cells > 0 and len(skel_uv) > 2:
+            skel_uv = trim_ends(
+                md.known_trav,
+                skel_uv,
+                start_uv if trim_start else None,
+                target_uv if trim_goal else None,
+                trim_cells,
+            )
+        if cfg.shortcut_clearance_frac > 0 and sg.clearance_m is not None:
+            box = sg.box
+            off = np.array([box[1].start, box[0].start], dtype=np.float64)
+            local = clearance_shortcut(
+                md.known_trav[box],
+                sg.clearance_m,
+                skel_uv - off,
+                cfg.shortcut_clearance_frac,
+                cfg.shortcut_max_cells,
+            )
+            return local + off
+        return smooth_chain(md.known_trav, skel_uv, cfg.smooth_window_cells)

@@ -1,0 +1,169 @@
+"""The skeleton of one traversable component as a weighted graph, and Dijkstra trees over it.
+
+The skeleton is Zhang's thinning (``skimage.morphology.skeletonize``) of the component's bounding-box crop.
+Its cells are the graph's nodes; 8-connected neighbours (no corner cutting) are joined by an edge costing its
+length (metres) times the mean of its two cells' penalties. A cell's penalty is ``1 + cost_weight * cost / 252``
+(``unknown_penalty`` in unknown cells), optionally times ``1 + clearance_weight * max(0, 1 - c / c_ref)`` with
+``c`` the cell's clearance (metres to the nearest lethal cell), which makes narrow stretches of
+the skeleton dearer than wide corridors where the Nav2 cost (zero beyond the inflation radius) cannot tell
+them apart.
+
+Trees are rooted at a virtual node (index ``n``) joined to the chosen exit candidates by their straight-line
+costs, so one Dijkstra gives, for every skeleton node, the cheapest "skeleton path + exit line" to the goal.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
+from skimage.morphology import skeletonize
+
+from agent.planning.costmap import LETHAL, Costmap
+from agent.planning.grid_ops import cell_penalty, neighbour_offsets
+from agent.planning.query import MapData, elapsed_ms
+
+CLEARANCE_CAP_M = 2.0
+"""Without a clearance field on the cost map, clearance is computed exactly up to this (or clearance_ref_m)."""
+
+
+@dataclass(frozen=True)
+class SkeletonGraph:
+    """The skeleton of one component (crop coordinates) and its 8-connected weighted graph."""
+
+    box: tuple[slice, slice]
+    mask: np.ndarray
+    """bool crop: skeleton cells."""
+    node_ij: np.ndarray
+    """(n, 2) int64 full-map [i, j] of each node."""
+    graph: sparse.csr_matrix
+    """(n, n), symmetric (both directions stored), so csgraph runs with ``directed=True`` and skips a copy."""
+    skeleton_ms: float
+    """Time spent in skeletonize alone, for the benchmark."""
+    clearance_m: np.ndarray | None
+    """float32 crop: metres from each cell centre to the nearest lethal cell (None unless a clearance-aware
+    option asked for it; see :func:`crop_clearance_m`)."""
+
+    @cached_property
+    def node_comp(self) -> np.ndarray:
+        """(n,) connected component of each node inside the skeleton graph (only needed when the start's and
+        the goal's visible nodes turn out to be disconnected, so computed lazily)."""
+        if len(self.node_ij) == 0:
+            return np.zeros(0, dtype=np.int32)
+        _, comp = csgraph.connected_components(self.graph, directed=True, connection="strong")
+        return comp.astype(np.int32)
+
+    @cached_property
+    def node_uv(self) -> np.ndarray:
+        """(n, 2) grid coordinates (u, v) of the node centres."""
+        return np.column_stack([self.node_ij[:, 1] + 0.5, self.node_ij[:, 0] + 0.5])
+
+    @cached_property
+    def total_weight(self) -> float:
+        return float(self.graph.data.sum())
+
+
+def crop_clearance_m(costmap: Costmap, box: tuple[slice, slice], cap_m: float) -> np.ndarray:
+    """float32 crop: metres from each cell centre to the nearest lethal cell centre.
+
+    Sliced from ``costmap.clearance_m`` when the cost map carries it (``Costmap.from_occupancy`` keeps its
+    inflation's distance transform). Otherwise only the crop grown by ``cap_m`` is transformed, which is exact
+    up to ``cap_m`` (a lethal cell further out cannot be nearer than that); values are then capped at it."""
+    if costmap.clearance_m is not None:
+        return costmap.clearance_m[box]
+    pad = int(math.ceil(cap_m / costmap.res_m))
+    h, w = costmap.shape
+    i0, i1 = max(0, box[0].start - pad), min(h, box[0].stop + pad)
+    j0, j1 = max(0, box[1].start - pad), min(w, box[1].stop + pad)
+    lethal = costmap.cost[i0:i1, j0:j1] == LETHAL
+    if not lethal.any():
+        d = np.full(lethal.shape, cap_m)
+    else:
+        d = np.minimum(ndimage.distance_transform_edt(~lethal) * costmap.res_m, cap_m)
+    oi, oj = box[0].start - i0, box[1].start - j0
+    return d[oi : oi + box[0].stop - box[0].start, oj : oj + box[1].stop - box[1].start].astype(np.float32)
+
+
+def build_skeleton_graph(
+    costmap: Costmap,
+    md: MapData,
+    component: int,
+    cost_weight: float,
+    unknown_penalty: float,
+    clearance_weight: float = 0.0,
+    clearance_ref_m: float = 1.5,
+    need_clearance: bool = False,
+) -> SkeletonGraph:
+    box = md.box(component)
+    comp = md.labels[box] == component
+    t0 = time.perf_counter()
+    skel = skeletonize(comp)
+    skel_ms = elapsed_ms(t0)
+    h, w = skel.shape
+    nodes = np.flatnonzero(skel)
+    n = len(nodes)
+    ii, jj = np.divmod(nodes, w)
+    pen = cell_penalty(costmap.cost[box][ii, jj], cost_weight, unknown_penalty)
+    clear = None
+    if need_clearance or clearance_weight > 0:
+        clear = crop_clearance_m(costmap, box, max(clearance_ref_m, CLEARANCE_CAP_M))
+        if clearance_weight > 0:
+            pen = pen * (1.0 + clearance_weight * np.maximum(0.0, 1.0 - clear[ii, jj] / clearance_ref_m))
+    idx = np.full(h * w, -1, dtype=np.int32)
+    idx[nodes] = np.arange(n, dtype=np.int32)
+    # (n, 8) neighbour table, node-major, so flattening it gives CSR order directly (no COO sort)
+    nbr = np.full((n, 8), -1, dtype=np.int32)
+    wt = np.zeros((n, 8))
+    half_res = 0.5 * costmap.res_m
+    for k, (di, dj, step) in enumerate(neighbour_offsets(both_ways=True)):
+        ni, nj = ii + di, jj + dj
+        inside = (ni >= 0) & (ni < h) & (nj >= 0) & (nj < w)
+        b_ = np.where(inside, idx[np.where(inside, ni * w + nj, 0)], -1)
+        if di and dj:  # no corner cutting: one of the two edge-adjacent cells must be traversable
+            corner = comp[np.clip(ni, 0, h - 1), jj] | comp[ii, np.clip(nj, 0, w - 1)]
+            b_ = np.where(corner, b_, -1)
+        nbr[:, k] = b_
+        wt[:, k] = (step * half_res) * (pen + pen[np.maximum(b_, 0)])
+    has = nbr >= 0
+    indptr = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(has.sum(axis=1), out=indptr[1:])
+    graph = sparse.csr_matrix((wt[has], nbr[has], indptr), shape=(n, n))
+    node_ij = np.column_stack([ii + box[0].start, jj + box[1].start]).astype(np.int64)
+    return SkeletonGraph(box, skel, node_ij, graph, skel_ms, clear)
+
+
+@dataclass(frozen=True)
+class Tree:
+    """Dijkstra from the virtual goal node ``n``: ``dist[k]`` is the cheapest skeleton path from node k to an
+    exit candidate plus that candidate's line cost; ``pred`` leads toward the goal (``n`` after the exit)."""
+
+    pred: np.ndarray
+    dist: np.ndarray
+    limit: float
+
+
+def with_root(sg: SkeletonGraph, exits: np.ndarray, exit_cost: np.ndarray) -> sparse.csr_matrix:
+    """The skeleton graph plus a virtual node ``n`` with edges to ``exits`` (costs ``exit_cost``).
+
+    Only the virtual node's outgoing row is added (the search runs from it), so this is two array appends."""
+    g = sg.graph
+    n = g.shape[0]
+    indptr = np.append(g.indptr, g.indptr[-1] + len(exits)).astype(np.int32, copy=False)
+    indices = np.concatenate([g.indices, exits.astype(np.int32)])
+    # csgraph treats an explicit 0 as "no edge": an exit seen from the goal at distance 0 still needs an edge
+    data = np.concatenate([g.data, np.maximum(exit_cost, 1e-9)])
+    return sparse.csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
+
+
+def dijkstra_from_root(graph: sparse.csr_matrix, limit: float, total_weight: float) -> Tree:
+    """Dijkstra from the last node (the virtual root), settling only nodes cheaper than ``limit``."""
+    if limit >= total_weight:
+        limit = math.inf
+    root = graph.shape[0] - 1
+    dist, pred = csgraph.dijkstra(graph, directed=True, indices=root, return_predecessors=True, limit=limit)
+    return Tree(pred=pred, dist=dist, limit=limit)
