@@ -129,6 +129,23 @@ class _Topic:
 
 
 @dataclass
+class _Counter:
+    """The last ``seq`` sent on one key."""
+
+    seq: int = 0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+@dataclass(frozen=True, slots=True)
+class _Query:
+    """A queryable key and its request and reply types, resolved once per (robot, name)."""
+
+    key: str
+    req_cls: type[WireMessage]
+    rep_cls: type[WireMessage]
+
+
+@dataclass
 class _Route:
     """Everything publish() needs for one (robot, message type), resolved once."""
 
@@ -160,7 +177,9 @@ class Bus:
         self._last_frame: dict[str, bytes] = {}
         self._routes: dict[tuple[str, type[WireMessage]], _Route] = {}
         self._topics: dict[str, _Topic | str] = {}
-        self._seq: dict[str, int] = {}
+        self._seq: dict[str, _Counter] = {}
+        """Query key -> the seq counter of the requests and replies this bus sends there."""
+        self._queries: dict[tuple[str, str], _Query] = {}
         self._handles: list[BusHandle] = []
         self._latest: dict[str, _Latest] = {}
         self._stats = StatsRecorder()
@@ -283,13 +302,28 @@ class Bus:
         return on_query
 
     def _stamp(self, robot_id: str, key: str, msg: WireMessage) -> WireMessage:
-        keys.validate_robot_id(robot_id)
+        """The message as sent on a query key: ``robot_id`` filled in, ``seq`` numbered per key."""
         if msg.robot_id and msg.robot_id != robot_id:
             raise ValueError(f"message is about robot {msg.robot_id!r} but is sent as {robot_id!r}")
-        with self._lock:
-            seq = msg.seq or self._seq.get(key, 0) + 1
-            self._seq[key] = max(seq, self._seq.get(key, 0))
+        counter = self._seq.get(key)
+        if counter is None:
+            with self._lock:
+                counter = self._seq.setdefault(key, _Counter())
+        with counter.lock:
+            seq = msg.seq or counter.seq + 1
+            if seq > counter.seq:
+                counter.seq = seq
         return _with_header(msg, robot_id, seq)
+
+    def _query(self, robot_id: str, name: str) -> _Query:
+        """Validate once per (robot, queryable) and keep what requests there need."""
+        key = keys.query_key(robot_id, name)
+        req_cls, rep_cls = messages.QUERYABLES[name]
+        query = _Query(key, req_cls, rep_cls)
+        if len(self._queries) > 10_000:  # many robots come and go: do not grow without bound
+            self._queries.clear()
+        self._queries[(robot_id, name)] = query
+        return query
 
     def _route(self, robot_id: str, cls: type[WireMessage]) -> _Route:
         """Validate once per (robot, message type) and keep what publishing there needs."""
@@ -305,7 +339,6 @@ class Bus:
                     pub=pub,
                     record=self._latest.setdefault(robot_id, _Latest()).recorder(cls),
                     keep_last=key in self._latest_qbls,
-                    seq=self._seq.get(key, 0),
                 )
                 self._routes[(robot_id, cls)] = route
         return route
@@ -504,10 +537,11 @@ class Bus:
             with query:
                 if handle.closed or self._closing:
                     return
-                payload = query.payload.to_bytes() if query.payload is not None else b""
+                body = query.payload
+                payload = body.to_bytes() if body is not None else b""
                 self._stats.received(key)
                 try:
-                    req = codec.decode(payload, max_bytes=self.config.max_payload_bytes)
+                    req = codec.decode(payload, max_bytes=self._max_bytes)
                     if type(req) is not req_cls:
                         raise codec.DecodeError(
                             "invalid", f"expected {req_cls.__name__}, got {type(req).__name__}"
@@ -540,10 +574,10 @@ class Bus:
         Raises NoResponderError at once if nobody serves the key, BusTimeoutError if no reply came within
         ``timeout_s`` (default ``config.request_timeout_s``), RemoteError if the responder answered an error.
         """
-        key = keys.query_key(robot_id, name)
-        req_cls, rep_cls = messages.QUERYABLES[name]
-        if not isinstance(msg, req_cls):
-            raise TypeError(f"{name!r} takes a {req_cls.__name__}, got {type(msg).__name__}")
+        q = self._queries.get((robot_id, name)) or self._query(robot_id, name)
+        key, rep_cls = q.key, q.rep_cls
+        if not isinstance(msg, q.req_cls):
+            raise TypeError(f"{name!r} takes a {q.req_cls.__name__}, got {type(msg).__name__}")
         if self._closing:
             raise BusClosedError("the bus is closed")
         worker = current_worker()
@@ -559,9 +593,10 @@ class Bus:
         except Exception as e:
             raise BusClosedError(f"request on {key} failed: {e}") from e
         for reply in replies:
-            if reply.ok is not None:
+            ok = reply.ok
+            if ok is not None:
                 try:
-                    out = codec.decode(reply.ok.payload.to_bytes(), max_bytes=self.config.max_payload_bytes)
+                    out = codec.decode(ok.payload.to_bytes(), max_bytes=self._max_bytes)
                 except codec.DecodeError as e:
                     raise RemoteError(key, f"undecodable reply: {e}") from None
                 if type(out) is not rep_cls:
