@@ -109,7 +109,10 @@ def show(config: dict, res: dict) -> None:
         ok &= met and not r["fails"]
         flag = "" if met else "*"
         cells.append(f"{name[:8]:8} {r['ratio']:.3f}/{r['clr']:.3f}/{r['warm_ms']:.1f}{flag}")
-    print(("MEETS " if ok else "      ") + json.dumps(config), flush=True)
+    margin = min(
+        min(r["clr"] / GOAL_CLEARANCE_RATIO, GOAL_LENGTH_RATIO / r["ratio"]) - 1.0 for r in res.values()
+    )
+    print(("MEETS " if ok else "      ") + f"margin {margin * 100:+5.1f}% " + json.dumps(config), flush=True)
     print("    " + "  ".join(cells), flush=True)
 
 

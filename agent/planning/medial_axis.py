@@ -73,6 +73,9 @@ class MedialAxisConfig:
     visible cells within ``endpoint_radius_m`` minimising line + skeleton path + line cost."""
     endpoint_radius_m: float = 3.0
     """Visible skeleton cells this close to the start / goal are p_entry / p_exit candidates ("cost")."""
+    endpoint_stride_cells: int = 3
+    """Try one candidate per this many cells square ("cost"): adjacent skeleton cells give nearly the same
+    path, and each candidate costs an exact line-of-sight check."""
     line_weight: float = 1.3
     """Per-metre cost of the straight entry / exit lines relative to the skeleton's ("cost"): > 1 keeps the
     path on the medial axis instead of cutting across rooms."""
@@ -190,7 +193,15 @@ class MedialAxisPlanner:
         else:
             radius = cfg.endpoint_radius_m / costmap.res_m
             nodes, cost = visible_within(
-                costmap, md.trav, sg, allowed, p_uv, radius, cfg.max_entry_candidates, self._line_weights
+                costmap,
+                md.trav,
+                sg,
+                allowed,
+                p_uv,
+                radius,
+                cfg.max_entry_candidates,
+                self._line_weights,
+                cfg.endpoint_stride_cells,
             )
         if len(nodes) == 0:
             k, link = grid_link(md, sg, q.component, p_uv, allowed)

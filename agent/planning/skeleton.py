@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -48,6 +48,7 @@ class SkeletonGraph:
     clearance_m: np.ndarray | None
     """float32 crop: metres from each cell centre to the nearest lethal cell (None unless a clearance-aware
     option asked for it; see :func:`crop_clearance_m`)."""
+    _reps: dict[int, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
 
     @cached_property
     def node_comp(self) -> np.ndarray:
@@ -66,6 +67,21 @@ class SkeletonGraph:
     @cached_property
     def total_weight(self) -> float:
         return float(self.graph.data.sum())
+
+    def block_representatives(self, stride: int) -> np.ndarray:
+        """(n,) bool: one node (the first in raster order) per ``stride`` x ``stride`` block of cells, so a
+        candidate search sees a skeleton chain every ``stride`` cells instead of at every cell."""
+        got = self._reps.get(stride)
+        if got is None:
+            if stride <= 1 or len(self.node_ij) == 0:
+                got = np.ones(len(self.node_ij), dtype=bool)
+            else:
+                bi, bj = self.node_ij[:, 0] // stride, self.node_ij[:, 1] // stride
+                _, first = np.unique(bi * (int(bj.max()) + 1) + bj, return_index=True)
+                got = np.zeros(len(self.node_ij), dtype=bool)
+                got[first] = True
+            self._reps[stride] = got
+        return got
 
 
 def crop_clearance_m(costmap: Costmap, box: tuple[slice, slice], cap_m: float) -> np.ndarray:

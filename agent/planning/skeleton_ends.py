@@ -59,12 +59,16 @@ def visible_within(
     radius_cells: float,
     max_candidates: int,
     weights: LineWeights,
+    stride: int = 1,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Skeleton nodes within ``radius_cells`` of ``p_uv`` that it sees along a clear straight line, and the
-    cost of each line (:func:`line_costs`). When none does, the nearest visible node alone (cost 0); empty
+    cost of each line (:func:`line_costs`); with ``stride`` > 1 only one node per ``stride`` x ``stride``
+    block is tried (neighbouring skeleton cells offer almost the same path). When none does, the nearest visible node alone (cost 0); empty
     arrays when no node is visible at all. One pass over the crossed cells gives both visibility and cost."""
     d2 = ((sg.node_uv - p_uv) ** 2).sum(axis=1)
     near = d2 <= radius_cells**2
+    if stride > 1:
+        near &= sg.block_representatives(stride)
     if allowed is not None:
         near &= allowed
     cand = np.flatnonzero(near)
@@ -173,16 +177,27 @@ def clearance_shortcut(
     frac: float,
     max_skip: int,
 ) -> np.ndarray:
+    """:func:`clearance_shortcut_indices` applied: the kept points (K, 2)."""
+    return chain_uv[clearance_shortcut_indices(trav, clearance, chain_uv, frac, max_skip)]
+
+
+def clearance_shortcut_indices(
+    trav: np.ndarray,
+    clearance: np.ndarray,
+    chain_uv: np.ndarray,
+    frac: float,
+    max_skip: int,
+) -> np.ndarray:
     """Greedy line-of-sight shortcutting of a connected chain that keeps its clearance.
 
     From each kept point, jump to the farthest of the next ``max_skip`` points whose straight segment is clear
     and whose minimum clearance (over the cells it crosses) is at least ``frac`` times the minimum clearance of
     the chain cells it replaces (both ends included). ``trav`` and ``clearance`` may be crops: the chain is in
     their grid units. Consecutive chain points are always kept as a fallback, so the result is a valid path
-    whenever the chain is."""
+    whenever the chain is. Returns the kept indices, first and last included."""
     n = len(chain_uv)
     if n <= 2:
-        return chain_uv
+        return np.arange(n)
     ci = np.floor(chain_uv[:, 1]).astype(np.int64)
     cj = np.floor(chain_uv[:, 0]).astype(np.int64)
     node_clr = clearance[ci, cj]
@@ -201,4 +216,4 @@ def clearance_shortcut(
                     nxt = int(cand[np.flatnonzero(ok)[-1]])
         keep.append(nxt)
         a = nxt
-    return chain_uv[keep]
+    return np.asarray(keep)

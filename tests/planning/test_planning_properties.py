@@ -53,7 +53,11 @@ def test_paths_are_traversable_and_connected(seed: int, unknown: bool, pick: int
     # random points inside the chosen cells, not just their centres
     start = tuple(np.asarray(cm.cell_to_world(*a)) + rng.uniform(-0.045, 0.045, 2))
     goal = tuple(np.asarray(cm.cell_to_world(*b)) + rng.uniform(-0.045, 0.045, 2))
-    variants = [(name, {}) for name in PLANNER_NAMES] + [("medial-axis", {"trim_ends_m": 0.5})]
+    variants = [(name, {}) for name in PLANNER_NAMES] + [
+        ("medial-axis", {"trim_ends_m": 0.5}),
+        ("medial-axis", {"endpoint_choice": "nearest", "clearance_weight": 0.0}),  # the paper's construction
+        ("medial-axis", {"shortcut_clearance_frac": 0.8, "endpoint_stride_cells": 1}),
+    ]
     for name, extra in variants:
         res = get_planner(name, lethal_cost=lethal_cost, **extra).plan(cm, start, goal)
         assert res.ok, (name, res.status, res.reason)
