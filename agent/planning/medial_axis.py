@@ -73,9 +73,12 @@ class MedialAxisConfig:
     visible cells within ``endpoint_radius_m`` minimising line + skeleton path + line cost."""
     endpoint_radius_m: float = 3.0
     """Visible skeleton cells this close to the start / goal are p_entry / p_exit candidates ("cost")."""
-    endpoint_stride_cells: int = 3
+    endpoint_stride_cells: int = 5
     """Try one candidate per this many cells square ("cost"): adjacent skeleton cells give nearly the same
     path, and each candidate costs an exact line-of-sight check."""
+    endpoint_max_candidates: int = 128
+    """At most this many (the nearest) candidates per end ("cost"), which bounds the line-of-sight work in
+    cluttered maps whose skeleton is dense."""
     line_weight: float = 1.3
     """Per-metre cost of the straight entry / exit lines relative to the skeleton's ("cost"): > 1 keeps the
     path on the medial axis instead of cutting across rooms."""
@@ -84,7 +87,7 @@ class MedialAxisConfig:
     the minimum clearance of the chain cells they replace (replaces the staircase smoothing)."""
     shortcut_max_cells: int = 64
     """Longest shortcut, in chain cells."""
-    smooth_window_cells: int = 6
+    smooth_window_cells: int = 10
     """Without clearance shortcutting: straighten the skeleton staircase by keeping every n-th skeleton cell
     where the shortcut is clear (0 or 1 = keep every cell)."""
     trim_ends_m: float = 0.0
@@ -115,8 +118,14 @@ class MedialAxisPlanner:
 
     def __init__(self, **config: object) -> None:
         self.config = cfg = MedialAxisConfig(**config)  # type: ignore[arg-type]
-        if cfg.straight_line_m < 0 or cfg.cost_weight < 0 or cfg.max_entry_candidates < 1:
-            raise ValueError("straight_line_m and cost_weight must be >= 0, max_entry_candidates >= 1")
+        if (
+            cfg.straight_line_m < 0
+            or cfg.cost_weight < 0
+            or min(cfg.max_entry_candidates, cfg.endpoint_max_candidates) < 1
+        ):
+            raise ValueError(
+                "straight_line_m and cost_weight must be >= 0, max_entry_candidates and endpoint_max_candidates >= 1"
+            )
         if cfg.trim_ends_m < 0:
             raise ValueError(f"trim_ends_m must be >= 0, got {cfg.trim_ends_m}")
         if cfg.endpoint_choice not in ENDPOINT_CHOICES:
@@ -199,7 +208,7 @@ class MedialAxisPlanner:
                 allowed,
                 p_uv,
                 radius,
-                cfg.max_entry_candidates,
+                cfg.endpoint_max_candidates,
                 self._line_weights,
                 cfg.endpoint_stride_cells,
             )
@@ -286,7 +295,9 @@ class MedialAxisPlanner:
         cold_tree = False
         if exits is not None:
             seg = sg.node_uv[entries.nodes[0]] - sg.node_uv[exits.nodes[0]]
-            bound = 2.0 * float(np.hypot(*seg)) * costmap.res_m + 1.0
+            # first Dijkstra limit: twice the straight entry-exit distance plus 1 m, in edge-cost units
+            bound = (2.0 * float(np.hypot(*seg)) * costmap.res_m + 1.0) * sg.mean_penalty
+            bound += float(exits.cost.max() + entries.cost.max())
             tree, k, cold_tree = self._tree(costmap, sg, tree_key, exits, entries, bound)
         if k < 0:  # the goal's visible nodes lie on a skeleton piece the start's cannot reach
             near = int(entries.nodes[np.argmin(entries.cost)])

@@ -48,6 +48,8 @@ class SkeletonGraph:
     clearance_m: np.ndarray | None
     """float32 crop: metres from each cell centre to the nearest lethal cell (None unless a clearance-aware
     option asked for it; see :func:`crop_clearance_m`)."""
+    mean_penalty: float = 1.0
+    """Mean cell penalty over the nodes: converts metres into edge-cost units for Dijkstra's first limit."""
     _reps: dict[int, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
 
     @cached_property
@@ -69,19 +71,34 @@ class SkeletonGraph:
         return float(self.graph.data.sum())
 
     def block_representatives(self, stride: int) -> np.ndarray:
-        """(n,) bool: one node (the first in raster order) per ``stride`` x ``stride`` block of cells, so a
-        candidate search sees a skeleton chain every ``stride`` cells instead of at every cell."""
+        """int32 crop: the node id of one node (the first in raster order) per ``stride`` x ``stride`` block of
+        cells, -1 elsewhere, so a candidate search sees a skeleton chain every ``stride`` cells instead of at
+        every cell (neighbouring cells offer almost the same path)."""
         got = self._reps.get(stride)
         if got is None:
-            if stride <= 1 or len(self.node_ij) == 0:
-                got = np.ones(len(self.node_ij), dtype=bool)
-            else:
+            ids = np.arange(len(self.node_ij), dtype=np.int32)
+            if stride > 1 and len(ids):
                 bi, bj = self.node_ij[:, 0] // stride, self.node_ij[:, 1] // stride
                 _, first = np.unique(bi * (int(bj.max()) + 1) + bj, return_index=True)
-                got = np.zeros(len(self.node_ij), dtype=bool)
-                got[first] = True
+                ids = ids[first]
+            got = np.full(self.mask.shape, -1, dtype=np.int32)
+            li = self.node_ij[ids, 0] - self.box[0].start
+            lj = self.node_ij[ids, 1] - self.box[1].start
+            got[li, lj] = ids
             self._reps[stride] = got
         return got
+
+    def nodes_near(self, p_uv: np.ndarray, radius_cells: float, stride: int) -> np.ndarray:
+        """Ids of the block representatives (see :meth:`block_representatives`) within ``radius_cells`` of
+        ``p_uv``, found from the crop window around it instead of a distance over every node."""
+        reps = self.block_representatives(stride)
+        r = int(math.ceil(radius_cells))
+        ci = int(math.floor(p_uv[1])) - self.box[0].start
+        cj = int(math.floor(p_uv[0])) - self.box[1].start
+        win = reps[max(0, ci - r) : max(0, ci + r + 1), max(0, cj - r) : max(0, cj + r + 1)]
+        ids = win[win >= 0]
+        d2 = ((self.node_uv[ids] - p_uv) ** 2).sum(axis=1)
+        return ids[d2 <= radius_cells**2].astype(np.int64)
 
 
 def crop_clearance_m(costmap: Costmap, box: tuple[slice, slice], cap_m: float) -> np.ndarray:
@@ -130,27 +147,32 @@ def build_skeleton_graph(
         clear = crop_clearance_m(costmap, box, max(clearance_ref_m, CLEARANCE_CAP_M))
         if clearance_weight > 0:
             pen = pen * (1.0 + clearance_weight * np.maximum(0.0, 1.0 - clear[ii, jj] / clearance_ref_m))
-    idx = np.full(h * w, -1, dtype=np.int32)
-    idx[nodes] = np.arange(n, dtype=np.int32)
+    # neighbour lookups in a crop padded by one cell, so no bounds checks: the pad is never a node and never
+    # traversable, which also makes the corner rule a plain lookup
+    wp = w + 2
+    flat = (ii + 1) * wp + (jj + 1)
+    idx = np.full((h + 2) * wp, -1, dtype=np.int32)
+    idx[flat] = np.arange(n, dtype=np.int32)
+    comp_pad = np.zeros((h + 2) * wp, dtype=bool)
+    comp_pad.reshape(h + 2, wp)[1:-1, 1:-1] = comp
     # (n, 8) neighbour table, node-major, so flattening it gives CSR order directly (no COO sort)
-    nbr = np.full((n, 8), -1, dtype=np.int32)
-    wt = np.zeros((n, 8))
+    nbr = np.empty((n, 8), dtype=np.int32)
+    wt = np.empty((n, 8))
     half_res = 0.5 * costmap.res_m
     for k, (di, dj, step) in enumerate(neighbour_offsets(both_ways=True)):
-        ni, nj = ii + di, jj + dj
-        inside = (ni >= 0) & (ni < h) & (nj >= 0) & (nj < w)
-        b_ = np.where(inside, idx[np.where(inside, ni * w + nj, 0)], -1)
+        b_ = idx[flat + (di * wp + dj)]
         if di and dj:  # no corner cutting: one of the two edge-adjacent cells must be traversable
-            corner = comp[np.clip(ni, 0, h - 1), jj] | comp[ii, np.clip(nj, 0, w - 1)]
+            corner = comp_pad[flat + di * wp] | comp_pad[flat + dj]
             b_ = np.where(corner, b_, -1)
         nbr[:, k] = b_
-        wt[:, k] = (step * half_res) * (pen + pen[np.maximum(b_, 0)])
+        wt[:, k] = (step * half_res) * (pen + pen[b_])  # pen[-1] for a missing edge is dropped below
     has = nbr >= 0
     indptr = np.zeros(n + 1, dtype=np.int32)
     np.cumsum(has.sum(axis=1), out=indptr[1:])
     graph = sparse.csr_matrix((wt[has], nbr[has], indptr), shape=(n, n))
     node_ij = np.column_stack([ii + box[0].start, jj + box[1].start]).astype(np.int64)
-    return SkeletonGraph(box, skel, node_ij, graph, skel_ms, clear)
+    mean_pen = float(pen.mean()) if n else 1.0
+    return SkeletonGraph(box, skel, node_ij, graph, skel_ms, clear, mean_pen)
 
 
 @dataclass(frozen=True)

@@ -65,15 +65,12 @@ def visible_within(
     cost of each line (:func:`line_costs`); with ``stride`` > 1 only one node per ``stride`` x ``stride``
     block is tried (neighbouring skeleton cells offer almost the same path). When none does, the nearest visible node alone (cost 0); empty
     arrays when no node is visible at all. One pass over the crossed cells gives both visibility and cost."""
-    d2 = ((sg.node_uv - p_uv) ** 2).sum(axis=1)
-    near = d2 <= radius_cells**2
-    if stride > 1:
-        near &= sg.block_representatives(stride)
+    cand = sg.nodes_near(p_uv, radius_cells, stride)
     if allowed is not None:
-        near &= allowed
-    cand = np.flatnonzero(near)
+        cand = cand[allowed[cand]]
     if len(cand) > max_candidates:
-        cand = cand[np.argpartition(d2[cand], max_candidates - 1)[:max_candidates]]
+        d2 = ((sg.node_uv[cand] - p_uv) ** 2).sum(axis=1)
+        cand = cand[np.argpartition(d2, max_candidates - 1)[:max_candidates]]
     if len(cand):
         starts = np.repeat(p_uv[None, :], len(cand), axis=0)
         ci, cj, wt, inb = segments_cells(trav.shape, starts, sg.node_uv[cand])
