@@ -35,7 +35,13 @@ from agent.planning.query import build_map_data  # noqa: E402
 PLANNERS = (
     ("fmm", "fmm", {}),
     ("medial-axis", "medial-axis", {}),
-    ("ma-trim1m", "medial-axis", {"trim_ends_m": 1.0}),  # the end-trimming deviation, for comparison
+    # the paper's construction as it was the default before issue 4: nearest visible p_entry / p_exit, Nav2-cost
+    # edge weights only, staircase smoothing every 6 cells (for comparison in the same run)
+    (
+        "ma-paper",
+        "medial-axis",
+        {"endpoint_choice": "nearest", "clearance_weight": 0.0, "smooth_window_cells": 6},
+    ),
     ("grid", "grid", {}),
 )
 MIN_SEPARATION_M = 3.0

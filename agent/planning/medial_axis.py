@@ -73,10 +73,10 @@ class MedialAxisConfig:
     visible cells within ``endpoint_radius_m`` minimising line + skeleton path + line cost."""
     endpoint_radius_m: float = 3.0
     """Visible skeleton cells this close to the start / goal are p_entry / p_exit candidates ("cost")."""
-    endpoint_stride_cells: int = 5
+    endpoint_stride_cells: int = 8
     """Try one candidate per this many cells square ("cost"): adjacent skeleton cells give nearly the same
     path, and each candidate costs an exact line-of-sight check."""
-    endpoint_max_candidates: int = 128
+    endpoint_max_candidates: int = 32
     """At most this many (the nearest) candidates per end ("cost"), which bounds the line-of-sight work in
     cluttered maps whose skeleton is dense."""
     line_weight: float = 1.3

@@ -155,21 +155,24 @@ def build_skeleton_graph(
     idx[flat] = np.arange(n, dtype=np.int32)
     comp_pad = np.zeros((h + 2) * wp, dtype=bool)
     comp_pad.reshape(h + 2, wp)[1:-1, 1:-1] = comp
-    # (n, 8) neighbour table, node-major, so flattening it gives CSR order directly (no COO sort)
-    nbr = np.empty((n, 8), dtype=np.int32)
-    wt = np.empty((n, 8))
+    # (8, n) neighbour and weight tables, filled a direction at a time (contiguous rows); read node-major
+    # (transposed) they give the CSR order directly, so no COO sort. Integer gathers beat boolean masks here.
+    nbr = np.empty((8, n), dtype=np.int32)
+    wt = np.empty((8, n))
     half_res = 0.5 * costmap.res_m
     for k, (di, dj, step) in enumerate(neighbour_offsets(both_ways=True)):
         b_ = idx[flat + (di * wp + dj)]
         if di and dj:  # no corner cutting: one of the two edge-adjacent cells must be traversable
             corner = comp_pad[flat + di * wp] | comp_pad[flat + dj]
             b_ = np.where(corner, b_, -1)
-        nbr[:, k] = b_
-        wt[:, k] = (step * half_res) * (pen + pen[b_])  # pen[-1] for a missing edge is dropped below
-    has = nbr >= 0
+        nbr[k] = b_
+        np.add(pen, pen[b_], out=wt[k])  # pen[-1] for a missing edge is dropped below
+        wt[k] *= step * half_res
+    nbr_t = nbr.T.ravel()
+    sel = np.flatnonzero(nbr_t >= 0)
     indptr = np.zeros(n + 1, dtype=np.int32)
-    np.cumsum(has.sum(axis=1), out=indptr[1:])
-    graph = sparse.csr_matrix((wt[has], nbr[has], indptr), shape=(n, n))
+    np.cumsum((nbr >= 0).sum(axis=0), out=indptr[1:])
+    graph = sparse.csr_matrix((wt.T.ravel()[sel], nbr_t[sel], indptr), shape=(n, n))
     node_ij = np.column_stack([ii + box[0].start, jj + box[1].start]).astype(np.int64)
     mean_pen = float(pen.mean()) if n else 1.0
     return SkeletonGraph(box, skel, node_ij, graph, skel_ms, clear, mean_pen)
