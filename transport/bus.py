@@ -419,13 +419,21 @@ class Bus:
         handle = BusHandle(key_expr, [], worker)
         live_keys: set[str] = set()
 
+        stats, push, max_bytes = self._stats, worker.push, self._max_bytes
+
         def on_sample(sample: zenoh.Sample) -> None:
+            # _accept() inlined: this runs for every sample.
             if worker.closing or sample.kind != _PUT:
                 return
             key = str(sample.key_expr)
             if history:
                 live_keys.add(key)
-            self._accept(worker, key, sample.payload)
+            stats.received(key)
+            payload = sample.payload
+            if len(payload) > max_bytes:
+                self._drop(key, "oversized", f"payload of {len(payload)} bytes")
+                return
+            push((key, payload.to_bytes()), not key.endswith("/events"))
 
         if lossless:
             # Events: the advanced subscriber fetches the publishers' caches (history) and recovers misses.
@@ -454,6 +462,7 @@ class Bus:
         return self._add(handle)
 
     def _accept(self, worker: Worker, key: str, payload: zenoh.ZBytes) -> None:
+        """Count a sample and queue it for delivery (``on_sample`` in ``subscribe`` has a copy of this)."""
         self._stats.received(key)
         if len(payload) > self._max_bytes:
             self._drop(key, "oversized", f"payload of {len(payload)} bytes")

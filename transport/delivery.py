@@ -116,6 +116,8 @@ class Worker:
         self._inline_allowed = inline
         self._fast = 0
         """Fast deliveries in a row; inline once it reaches PROBATION."""
+        self._inline_ok = False
+        """``_inline_allowed and _fast >= PROBATION``, kept up to date so ``push`` tests one flag."""
         self.closing = False
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
@@ -123,6 +125,7 @@ class Worker:
     def never_inline(self) -> None:
         """Deliver on the thread from now on (the callback blocks on the bus)."""
         self._inline_allowed = False
+        self._inline_ok = False
 
     def push(self, item: Any, droppable: bool) -> None:
         """Queue an item. Droppable items are bounded (the oldest goes); lossless ones are never dropped."""
@@ -130,7 +133,7 @@ class Worker:
         with self._lock:
             if self.closing:
                 return
-            if not self._items and not self._busy and self._inline_allowed and self._fast >= self.PROBATION:
+            if self._inline_ok and not self._busy and not self._items:
                 self._busy = True
             else:
                 if droppable and self._droppable >= self._queue_size:
@@ -161,7 +164,8 @@ class Worker:
             _current.worker = outer
             with self._lock:
                 self._busy = False
-                self._fast = self._fast + 1 if dt <= self.INLINE_MAX_S else 0
+                self._fast = fast = self._fast + 1 if dt <= self.INLINE_MAX_S else 0
+                self._inline_ok = self._inline_allowed and fast >= self.PROBATION
                 if self._items or self.closing:  # the thread has work waiting for us, or stop() waits
                     self._cond.notify_all()  # (never otherwise: it would wake the idle thread every message)
 
