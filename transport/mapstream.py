@@ -4,8 +4,8 @@ Why tiles: a growing exploration map changes only near the robot, so sending the
 costs a small fraction of re-sending the grid. Each tile is an 8-bit grayscale PNG (lossless).
 
 - ``MapStreamEncoder.encode`` compares the new layers with the last ones sent and returns a delta of the
-  changed tiles, a keyframe (every ``keyframe_interval_s``, on ``request_keyframe()``, on the first call, and
-  whenever the geometry changes other than by growing), or ``None`` if nothing changed. When the map grows
+  changed tiles, a keyframe (every ``keyframe_interval_s``, 30 s by default; on ``request_keyframe()``; on
+  the first call; whenever the geometry changes other than by growing), or ``None`` if nothing changed. When the map grows
   and the old grid sits at a whole-tile offset inside the new one (grow by multiples of ``tile_size`` cells
   at the top and left), the update is a delta: the receiver shifts its grid into the larger one and applies
   the tiles that differ from the shifted old grid. ``snapshot()`` gives a keyframe of the current grid without disturbing the stream, for late joiners.
@@ -31,6 +31,12 @@ log = logging.getLogger(__name__)
 
 LAYERS: tuple[str, ...] = ("cells", "room")
 """Layer names, in the order tiles are sent."""
+
+DEFAULT_KEYFRAME_INTERVAL_S = 30.0
+"""Default period of unrequested keyframes, seconds. They are only a safety net for receivers that never ask
+(``MapFollower`` and the server request a snapshot as soon as they see a gap), and each one re-sends the
+whole map: at 10 s they were a fifth of an exploring robot's map stream, at 30 s about a fourteenth
+(docs/transport.md)."""
 
 
 def encode_tile(tile: np.ndarray, compression: int = 6) -> bytes:
@@ -92,6 +98,26 @@ def shifted(grid: np.ndarray, shift: tuple[int, int], shape: tuple[int, int]) ->
     return out
 
 
+def reshaped_tiles(
+    old_hw: tuple[int, int], shift: tuple[int, int], new_hw: tuple[int, int], ts: int
+) -> set[tuple[int, int]]:
+    """(ti, tj), in the grown grid, of the old grid's clipped edge tiles that the growth made larger.
+
+    A grid whose height or width is not a multiple of ``ts`` has short tiles along its bottom or right
+    edge; when it grows past them (``shift`` must be whole tiles) they cover more cells, so a copy of the
+    old tile no longer fits: the encoder re-sends them and ``MapTileCache`` forgets its old ones.
+    """
+    (h0, w0), (di, dj), (h, w) = old_hw, shift, new_hw
+    ri, rj = di // ts, dj // ts
+    nti0, ntj0 = -(-h0 // ts), -(-w0 // ts)
+    out: set[tuple[int, int]] = set()
+    if h0 % ts and min(ts, h - (h0 // ts) * ts - di) != h0 % ts:  # the short bottom row of tiles grew
+        out.update((h0 // ts + ri, tj + rj) for tj in range(ntj0))
+    if w0 % ts and min(ts, w - (w0 // ts) * ts - dj) != w0 % ts:  # the short right column of tiles grew
+        out.update((ti + ri, w0 // ts + rj) for ti in range(nti0))
+    return out
+
+
 def _tile(grid: np.ndarray, ti: int, tj: int, ts: int) -> np.ndarray:
     return grid[ti * ts : (ti + 1) * ts, tj * ts : (tj + 1) * ts]
 
@@ -103,7 +129,7 @@ class MapStreamEncoder:
         self,
         *,
         tile_size: int = 64,
-        keyframe_interval_s: float = 10.0,
+        keyframe_interval_s: float = DEFAULT_KEYFRAME_INTERVAL_S,
         png_compression: int = 6,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
@@ -158,6 +184,7 @@ class MapStreamEncoder:
         labels = list(room_labels or [])
         now = self._clock()
         prev = self._last
+        grown: set[tuple[int, int]] = set()
         key = force_keyframe or self._want_key or now - self._last_key_t >= self.keyframe_interval_s
         if not key and geom != self._geom:
             # The map grew: if the old grid sits at a whole-tile offset inside the new one, send a delta
@@ -167,10 +194,16 @@ class MapStreamEncoder:
                 key = True
             else:
                 prev = {name: shifted(g, shift, (h, w)) for name, g in self._last.items()}
+                grown = reshaped_tiles(self._last["cells"].shape, shift, (h, w), self.tile_size)
         if key:
             changed = {name: _nonzero_tiles(g, self.tile_size) for name, g in layers.items()}
         else:
             changed = {name: _changed_tiles(prev[name], g, self.tile_size) for name, g in layers.items()}
+            if grown:  # old short edge tiles that now cover more cells: re-send those with content
+                ts = self.tile_size
+                for name, g in layers.items():
+                    extra = {t for t in grown if _tile(g, *t, ts).any()} - set(changed[name])
+                    changed[name] = sorted({*changed[name], *extra})
             nothing = not any(changed.values()) and geom == self._geom
             if nothing and labels == self._labels and mission_id == self._mission_id:
                 return None
@@ -372,7 +405,14 @@ class MapTileCache:
                     self._tiles, self._stale = {}, True
                 else:
                     di, dj = shift[0] // ts, shift[1] // ts
-                    self._tiles = {(lay, ti + di, tj + dj): png for (lay, ti, tj), png in self._tiles.items()}
+                    # Short edge tiles that the growth enlarged no longer fit: the encoder re-sends those
+                    # with content in this update (applied below); the others are now all zero.
+                    grown = reshaped_tiles((old[4], old[3]), shift, (new[4], new[3]), ts)
+                    self._tiles = {
+                        (lay, ti + di, tj + dj): png
+                        for (lay, ti, tj), png in self._tiles.items()
+                        if (ti + di, tj + dj) not in grown
+                    }
             for t in upd.tiles:
                 self._tiles[(t.layer, t.ti, t.tj)] = t.png
             self._last = upd

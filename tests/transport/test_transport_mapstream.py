@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from transport import codec, messages
-from transport.mapstream import MapStreamDecoder, MapStreamEncoder, MapTileCache
+from transport.mapstream import DEFAULT_KEYFRAME_INTERVAL_S, MapStreamDecoder, MapStreamEncoder, MapTileCache
 
 
 class FakeClock:
@@ -121,6 +121,46 @@ def test_only_changed_tiles_are_sent_and_nothing_when_unchanged() -> None:
     assert again is not None and again.kind == "keyframe" and again.seq == delta.seq + 1
 
 
+def test_with_the_default_interval_a_receiver_that_missed_tiles_still_converges() -> None:
+    """Periodic keyframes are rare by default; a passive receiver is exact again at the next one, an active
+    one (keyframe on request, or a snapshot from the publisher's cache) at once."""
+    clock = FakeClock()
+    enc = MapStreamEncoder(clock=clock)  # the default keyframe interval
+    cache = MapTileCache()
+    passive, active = MapStreamDecoder(), MapStreamDecoder()
+    cells = np.zeros((256, 256), np.uint8)
+    kinds = []
+    for k in range(int(DEFAULT_KEYFRAME_INTERVAL_S * 5) + 10):  # 5 Hz, a little past one interval
+        clock.t = k / 5.0
+        if k == 3:
+            cells[200, 200] = 5  # in a tile that no later update touches
+        else:
+            cells[(k * 7) % 128, (k * 13) % 128] = k % 5 + 1  # one new cell per update
+        upd = enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0))
+        assert upd is not None
+        cache.apply(upd)
+        kinds.append((clock.t, upd.kind))
+        upd = codec.decode(codec.encode(upd))
+        if k == 3:  # both receivers miss this update's tiles
+            continue
+        res = passive.apply(upd)
+        if 3 < k and clock.t < DEFAULT_KEYFRAME_INTERVAL_S:
+            assert res.needs_keyframe and not np.array_equal(passive.cells, cells)
+        if active.apply(upd).needs_keyframe:
+            snap = cache.keyframe()  # what MapFollower asks the publisher's bus for
+            assert snap is not None and not active.apply(codec.decode(codec.encode(snap))).needs_keyframe
+        assert np.array_equal(active.cells, cells)
+    keyframes = [t for t, kind in kinds if kind == "keyframe"]
+    assert keyframes == [0.0, DEFAULT_KEYFRAME_INTERVAL_S]  # the first update, then one interval later
+    assert not passive.needs_keyframe and np.array_equal(passive.cells, cells)
+    # A keyframe on request does not wait for the interval.
+    enc.request_keyframe()
+    clock.t += 0.2
+    cells[0, 0] = 4
+    upd = enc.encode(cells, res_m=0.05, origin_xy_m=(0.0, 0.0))
+    assert upd is not None and upd.kind == "keyframe"
+
+
 def test_gap_is_reported_and_a_snapshot_keyframe_continues_the_stream() -> None:
     enc = MapStreamEncoder(keyframe_interval_s=1e9)
     cache = MapTileCache()  # what the publishing bus keeps
@@ -186,6 +226,32 @@ def test_whole_tile_growth_is_a_small_delta_and_stays_exact() -> None:
     assert snap is not None
     fresh = MapStreamDecoder()
     assert not fresh.apply(snap).needs_keyframe and np.array_equal(fresh.cells, big)
+
+
+def test_growth_past_a_short_edge_tile_keeps_the_snapshot_exact() -> None:
+    """A 150x170 grid has short tiles along its bottom and right edges; when it grows past them their old
+    PNGs no longer fit, so the delta re-sends them and the publisher's tile cache stays usable."""
+    enc = MapStreamEncoder(tile_size=16, keyframe_interval_s=1e9)
+    cache, dec = MapTileCache(), MapStreamDecoder()
+    cells = np.zeros((150, 170), np.uint8)
+    cells[140:150, 0:170] = messages.MapCell.OBSTACLE  # content in the short bottom row of tiles
+    cells[0:150, 165:170] = messages.MapCell.FREE  # and in the short right column
+    steps = [
+        (cells, (0.0, 0.0)),
+        (np.pad(cells, ((0, 1), (0, 0))), (0.0, 0.0)),  # one row at the bottom
+        (np.pad(cells, ((16, 20), (32, 3))), (-1.6, -0.8)),  # a tile at the top, two at the left, ...
+    ]
+    for k, (grown, origin) in enumerate(steps):
+        upd = enc.encode(grown, res_m=0.05, origin_xy_m=origin)
+        assert upd is not None and upd.kind == ("keyframe" if k == 0 else "delta")
+        cache.apply(upd)
+        assert not dec.apply(codec.decode(codec.encode(upd))).needs_keyframe
+        assert np.array_equal(dec.cells, grown)
+        snap = cache.keyframe()
+        assert snap is not None
+        fresh = MapStreamDecoder()
+        assert not fresh.apply(codec.decode(codec.encode(snap))).needs_keyframe
+        assert np.array_equal(fresh.cells, grown)
 
 
 def test_corrupt_tile_leaves_the_grid_intact_and_asks_for_a_keyframe() -> None:
