@@ -8,6 +8,9 @@ graph build (clearance crop, penalties, CSR), the p_entry / p_exit searches, the
 the per-query work no cache can remove, which bounds how small the cold overhead can get.
 
     .venv/bin/python bench/planners_cold.py [--maps tb3_sandbox,small_house] [--samples 11] [--json-out FILE]
+    .venv/bin/python bench/planners_cold.py --bare-costmap   # cost array only: the planner computes clearance
+
+The clearance computation of ``--bare-costmap`` shows up in the ``graph`` column.
 """
 
 from __future__ import annotations
@@ -62,16 +65,19 @@ def instrument(acc: dict[str, float]) -> Callable[[], None]:
     return undo
 
 
-def bench_map(yaml_path: Path, samples: int, seed: int) -> dict:
+def bench_map(yaml_path: Path, samples: int, seed: int, bare: bool) -> dict:
     cm = Costmap.from_occupancy(load_map_yaml(yaml_path))
     pairs = sample_pairs(cm, samples, seed)
+    if bare:  # the cost array alone: no distance transform kept, the planner computes the clearance itself
+        cm = Costmap(cm.cost, cm.res_m, cm.origin_xy_m)
     rows = []
     for s, g in pairs:
         acc: dict[str, float] = defaultdict(float)
         undo = instrument(acc)
         try:
             p = get_planner("medial-axis", allow_unknown=False)
-            r = p.plan(cm, s, g)
+            c = Costmap(cm.cost, cm.res_m, cm.origin_xy_m) if bare else cm  # no field cached between samples
+            r = p.plan(c, s, g)
         finally:
             undo()
         if not r.ok:
@@ -79,7 +85,7 @@ def bench_map(yaml_path: Path, samples: int, seed: int) -> dict:
         row = {"total": r.time_ms, **acc}
         row["graph"] -= row["skeletonize"]
         row["other"] = row["total"] - sum(row[k] for k in PHASES)
-        row["replan"] = p.plan(cm, s, g).time_ms
+        row["replan"] = p.plan(c, s, g).time_ms
         rows.append(row)
     keys = ["total", *PHASES, "other", "replan"]
     med = {k: statistics.median(r[k] for r in rows) for k in keys}
@@ -95,11 +101,16 @@ def main() -> int:
     ap.add_argument("--samples", type=int, default=11)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json-out", default="")
+    ap.add_argument(
+        "--bare-costmap",
+        action="store_true",
+        help="plan on Costmap(cost, res, origin) without the inflation's distance transform",
+    )
     args = ap.parse_args()
     names = [n for n in args.maps.split(",") if n]
     yamls = sorted(Path(args.maps_dir).glob("*.yaml"))
     yamls = [y for y in yamls if not names or y.stem in names]
-    results = [bench_map(y, args.samples, args.seed) for y in yamls]
+    results = [bench_map(y, args.samples, args.seed, args.bare_costmap) for y in yamls]
     cols = ["total", "skeletonize", "label", "graph", "ends", "dijkstra", "other", "replan"]
     print(f"{'map':16} " + " ".join(f"{c:>11}" for c in cols) + f" {'cold/skel':>9} {'budget':>7}")
     for r in results:

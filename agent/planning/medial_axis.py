@@ -145,6 +145,7 @@ class MedialAxisPlanner:
         self._maps: VersionCache[MapData] = VersionCache(2)
         self._skels: VersionCache[SkeletonGraph] = VersionCache(cfg.cache_size)
         self._trees: VersionCache[Tree] = VersionCache(cfg.tree_cache_size)
+        self._exits: VersionCache[_Ends | None] = VersionCache(cfg.tree_cache_size)
         self._line_weights = LineWeights(
             cfg.cost_weight, cfg.unknown_penalty, cfg.clearance_weight, cfg.clearance_ref_m, cfg.line_weight
         )
@@ -287,7 +288,13 @@ class MedialAxisPlanner:
         entries = self._ends(costmap, md, sg, q, q.start_uv, None)
         if entries is None:
             return fail("no skeleton cell reachable from the start")
-        exits = self._ends(costmap, md, sg, q, target_uv, None)
+        # the goal side depends only on the map, the component and the goal point: cached, so a replan to the
+        # same goal searches the robot's side only
+        exits, _ = self._exits.get_or_build(
+            costmap,
+            (q.component, target_uv.tobytes(), -1),
+            lambda: self._ends(costmap, md, sg, q, target_uv, None),
+        )
         tree_key: tuple = (q.component, target_uv.tobytes(), cfg.endpoint_choice, -1)
         if cfg.endpoint_choice == "nearest" and exits is not None:
             tree_key = (q.component, int(exits.nodes[0]), "nearest", -1)
@@ -303,7 +310,11 @@ class MedialAxisPlanner:
             near = int(entries.nodes[np.argmin(entries.cost)])
             entries = _Ends(np.array([near]), np.zeros(1), entries.link)
             piece = int(sg.node_comp[near])
-            exits = self._ends(costmap, md, sg, q, target_uv, sg.node_comp == piece)
+            exits, _ = self._exits.get_or_build(
+                costmap,
+                (q.component, target_uv.tobytes(), piece),
+                lambda: self._ends(costmap, md, sg, q, target_uv, sg.node_comp == piece),
+            )
             if exits is None:
                 return fail("no skeleton cell connected to the start's entry point reaches the goal")
             tree_key = (q.component, target_uv.tobytes(), cfg.endpoint_choice, piece)
