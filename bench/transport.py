@@ -84,7 +84,7 @@ def child(port: int) -> int:
         def on_query(q) -> None:
             with q:
                 q.payload.to_bytes()
-                q.reply(f"{RAW}/q", reply_bytes)
+                q.reply(q.key_expr, reply_bytes)
 
         subs.append(raw.declare_queryable(f"{RAW}/q", on_query))
         print("READY", flush=True)
@@ -140,17 +140,20 @@ def bench_state(bus: Bus, echo: Echo, n: int) -> dict:
 def bench_request(bus: Bus, n: int) -> dict:
     req = messages.EStopRequest(engage=True)
     payload = codec.encode(req.model_copy(update={"robot_id": B, "seq": 1}))
+    querier = bus._session.declare_querier(f"{RAW}/q", timeout=2.0)  # key resolved once, as the bus does
     drnav, raw = [], []
     for i in range(n + 20):
         t0 = time.perf_counter()
         bus.request(B, "estop", req, timeout_s=2.0)
         t1 = time.perf_counter()
-        replies = list(bus._session.get(f"{RAW}/q", payload=payload, timeout=2.0))
-        codec.decode(replies[0].ok.payload.to_bytes())  # the raw side still has to parse what it got
+        for reply in querier.get(payload=payload):
+            codec.decode(reply.ok.payload.to_bytes())  # the raw side still has to parse what it got
+            break  # the first reply, as bus.request takes it (not waiting for the query to finish)
         t2 = time.perf_counter()
         if i >= 20:
             drnav.append((t1 - t0) * 1e6)
             raw.append((t2 - t1) * 1e6)
+    querier.undeclare()
     return {"drnav_rtt_us": pct(drnav), "raw_rtt_us": pct(raw)}
 
 

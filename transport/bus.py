@@ -141,6 +141,8 @@ class _Query:
     """A queryable key and its request and reply types, resolved once per (robot, name)."""
 
     key: str
+    ke: zenoh.KeyExpr
+    """``key`` parsed once: building a KeyExpr from a string costs about 0.6 µs a call."""
     req_cls: type[WireMessage]
     rep_cls: type[WireMessage]
 
@@ -293,11 +295,13 @@ class Bus:
         return pub
 
     def _latest_responder(self, key: str) -> Callable[[zenoh.Query], None]:
+        ke = zenoh.KeyExpr(key)
+
         def on_query(query: zenoh.Query) -> None:
             with query:
                 data = self._last_frame.get(key)
                 if data is not None and not self._closing:
-                    query.reply(key, data)
+                    query.reply(ke, data)
 
         return on_query
 
@@ -319,7 +323,7 @@ class Bus:
         """Validate once per (robot, queryable) and keep what requests there need."""
         key = keys.query_key(robot_id, name)
         req_cls, rep_cls = messages.QUERYABLES[name]
-        query = _Query(key, req_cls, rep_cls)
+        query = _Query(key, zenoh.KeyExpr(key), req_cls, rep_cls)
         if len(self._queries) > 10_000:  # many robots come and go: do not grow without bound
             self._queries.clear()
         self._queries[(robot_id, name)] = query
@@ -541,6 +545,7 @@ class Bus:
         fn = handler
         self._check_open()
         handle = BusHandle(key, [])
+        ke = zenoh.KeyExpr(key)  # parsed once, not per reply
 
         def on_query(query: zenoh.Query) -> None:
             with query:
@@ -571,7 +576,7 @@ class Bus:
                     log.exception("handler for %s failed", key)
                     query.reply_err(f"handler failed: {type(e).__name__}: {e}".encode())
                     return
-                query.reply(key, data)
+                query.reply(ke, data)
                 self._stats.delivered(key)
 
         handle._undeclare.append(self._session.declare_queryable(key, on_query))
@@ -598,7 +603,7 @@ class Bus:
         data = codec.encode(self._stamp(robot_id, key, msg))
         t0 = time.monotonic()
         try:
-            replies = self._session.get(key, payload=data, timeout=timeout_s)
+            replies = self._session.get(q.ke, payload=data, timeout=timeout_s)
         except Exception as e:
             raise BusClosedError(f"request on {key} failed: {e}") from e
         for reply in replies:
