@@ -34,6 +34,9 @@ def test_every_topic_message_round_trips_through_the_bus(tcp_port: int) -> None:
             wait_matched(agent, f"drnav/sim-0/{topic}")
         sent = [agent.publish("sim-0", m) for m in TOPIC_MESSAGES]
         assert wait_until(lambda: len(got) >= len(sent), 5.0), got
+        assert agent.stats.published == len(sent) and server.stats.published == 0
+        stats = server.stats
+        assert stats.received == sum(k.received for k in stats.per_key.values()) == len(sent)
     by_type = {type(m): (rid, m) for rid, m in got}
     for s in sent:
         assert s is not None

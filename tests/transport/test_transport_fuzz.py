@@ -38,6 +38,8 @@ def _bad_payloads(topic: str, rng: random.Random) -> list[tuple[str, bytes]]:
         ("not_frame", b'{"schema": "' + good.SCHEMA.encode() + b'"}'),  # bare JSON, no frame
         ("bad_json", codec.pack_frame(good.SCHEMA, b"{trunc")),
         ("not_frame", frame[: head_end - 3]),  # truncated inside the header
+        ("not_frame", frame + b"\x00"),  # a byte after the last blob
+        ("invalid", codec.pack_frame(good.SCHEMA, head, [*blobs, b"spare"])),  # a blob nothing refers to
         (
             "unknown_schema",
             reframe({**header, "schema": good.SCHEMA.replace("/1", "/2")}, good.SCHEMA.replace("/1", "/2")),
@@ -86,8 +88,9 @@ def test_fuzzed_payloads_on_every_topic_leave_the_subscriber_alive_and_counting(
     assert len(by_type) == len(good) and all(same_content(by_type[type(m)], m) for m in good)
     assert stats.dropped_decode == total_bad and stats.delivered == len(good)
     assert stats.decode_reasons == {**sent_bad, "bad_key": 2}
+    per_topic = len(_bad_payloads("state", random.Random(0))) * 2  # two rounds
     for topic in keys.TOPICS:
-        assert stats.per_key[keys.topic_key("sim-0", topic)].dropped_decode == 24
+        assert stats.per_key[keys.topic_key("sim-0", topic)].dropped_decode == per_topic
     warnings = [r for r in caplog.records if r.levelno == logging.WARNING and "dropped" in r.getMessage()]
     kinds_per_key = {
         (r.getMessage().split(" on ")[1].split(":")[0], r.getMessage().split(" on ")[0]) for r in warnings
