@@ -1,6 +1,7 @@
 """Transport benchmark: two processes on loopback, drnav bus against raw Zenoh in the same run.
 
     .venv/bin/python bench/transport.py [--quick] [--json out.json]
+    .venv/bin/python bench/transport.py --sweep      # map stream bytes against the keyframe interval
 
 Measures
 - RobotState round trip (publish -> peer's subscription -> peer re-publishes -> our subscription), and the same
@@ -252,12 +253,22 @@ def bench_map(bus: Bus, echo: Echo, n: int, reps: int) -> dict:
     return out
 
 
-def bench_exploration(bus: Bus, echo: Echo, steps: int, rate_hz: float = 5.0) -> dict:
-    """A robot explores a 40 m house at 0.05 m; the map starts small and grows by 64-cell chunks."""
+def bench_exploration(
+    bus: Bus | None,
+    echo: Echo | None,
+    steps: int,
+    rate_hz: float = 5.0,
+    keyframe_interval_s: float | None = None,
+) -> dict:
+    """A robot explores a 40 m house at 0.05 m; the map starts small and grows by 64-cell chunks.
+
+    With ``bus=None`` only the bytes are counted (nothing is sent; ``peer_exact`` is then None).
+    """
     world_cells, world_room = synthetic_house(800, seed=7)
     res, chunk = 0.05, 64
     t = [0.0]
-    enc = MapStreamEncoder(clock=lambda: t[0])  # default keyframe interval
+    kw = {} if keyframe_interval_s is None else {"keyframe_interval_s": keyframe_interval_s}
+    enc = MapStreamEncoder(clock=lambda: t[0], **kw)  # the default keyframe interval unless given
     full = MapStreamEncoder(keyframe_interval_s=0.0, clock=lambda: t[0])
     known = np.zeros_like(world_cells)
     known_room = np.zeros_like(world_room)
@@ -305,8 +316,10 @@ def bench_exploration(bus: Bus, echo: Echo, steps: int, rate_hz: float = 5.0) ->
             continue
         keyframes += upd.kind == "keyframe"
         delta_bytes += len(codec.encode(upd.model_copy(update={"robot_id": A})))
-        _, ack = send_map(bus, echo, upd)
-    exact = ack["exact"] and ack["crc"] == zlib.crc32(room.tobytes(), zlib.crc32(cells.tobytes()))
+        if bus is not None and echo is not None:
+            _, ack = send_map(bus, echo, upd)
+    crc = zlib.crc32(room.tobytes(), zlib.crc32(cells.tobytes()))
+    exact = None if bus is None else bool(ack["exact"] and ack["crc"] == crc)
     dur_s = steps / rate_hz
     return {
         "steps": steps,
@@ -318,7 +331,7 @@ def bench_exploration(bus: Bus, echo: Echo, steps: int, rate_hz: float = 5.0) ->
         "delta_stream_Bps": delta_bytes / dur_s,
         "full_frames_Bps": full_bytes / dur_s,
         "ratio": delta_bytes / full_bytes,
-        "peer_exact": bool(exact),
+        "peer_exact": exact,
     }
 
 
@@ -330,9 +343,16 @@ def main() -> int:
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="fewer repetitions (a few seconds)")
     ap.add_argument("--json", type=Path, help="also write the JSON results here")
+    ap.add_argument(
+        "--sweep",
+        action="store_true",
+        help="only the exploration's bytes at several keyframe intervals (no peer, no timing)",
+    )
     args = ap.parse_args()
     if args.child is not None:
         return child(args.child)
+    if args.sweep:
+        return sweep(150 if args.quick else 600)
     n_state, n_req, reps, steps = (300, 100, 3, 150) if args.quick else (2000, 500, 15, 600)
     port = free_port()
     with Bus(BusConfig.server(port)) as bus:
@@ -362,6 +382,19 @@ def main() -> int:
     report(results)
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
+    return 0
+
+
+def sweep(steps: int) -> int:
+    """Delta stream / full frames of the exploration against the periodic keyframe interval."""
+    print("\n| keyframe interval | keyframes | delta stream | full frames | ratio |")
+    print("|---|---|---|---|---|")
+    for interval in (10.0, 20.0, 30.0, 60.0, float("inf")):
+        e = bench_exploration(None, None, steps, keyframe_interval_s=interval)
+        print(
+            f"| {interval:g} s | {e['keyframes']} | {e['delta_stream_Bps'] / 1e3:.2f} kB/s | "
+            f"{e['full_frames_Bps'] / 1e3:.1f} kB/s | {100 * e['ratio']:.2f}% |"
+        )
     return 0
 
 

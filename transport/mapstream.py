@@ -35,8 +35,8 @@ LAYERS: tuple[str, ...] = ("cells", "room")
 DEFAULT_KEYFRAME_INTERVAL_S = 30.0
 """Default period of unrequested keyframes, seconds. They are only a safety net for receivers that never ask
 (``MapFollower`` and the server request a snapshot as soon as they see a gap), and each one re-sends the
-whole map: at 10 s they were a fifth of an exploring robot's map stream, at 30 s about a fourteenth
-(docs/transport.md)."""
+whole map: in ``bench/transport.py --sweep`` they were 17% of an exploring robot's map stream at 10 s and
+are 6% at 30 s (docs/transport.md)."""
 
 
 def encode_tile(tile: np.ndarray, compression: int = 6) -> bytes:
