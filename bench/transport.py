@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/transport.py [--quick] [--json out.json]
     .venv/bin/python bench/transport.py --sweep      # map stream bytes against the keyframe interval
+    .venv/bin/python bench/transport.py --micro      # the bus's Python per message, no peer
 
 Measures
 - RobotState round trip (publish -> peer's subscription -> peer re-publishes -> our subscription), and the same
@@ -344,6 +345,9 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repetitions (a few seconds)")
     ap.add_argument("--json", type=Path, help="also write the JSON results here")
     ap.add_argument(
+        "--micro", action="store_true", help="only the bus's Python per message, in one process (no peer)"
+    )
+    ap.add_argument(
         "--sweep",
         action="store_true",
         help="only the exploration's bytes at several keyframe intervals (no peer, no timing)",
@@ -353,6 +357,13 @@ def main() -> int:
         return child(args.child)
     if args.sweep:
         return sweep(150 if args.quick else 600)
+    if args.micro:
+        m = micro(2000 if args.quick else 20000)
+        print("\n| per message, in process | hot | cold caches |\n|---|---|---|")
+        for name, d in m.items():
+            print(f"| {name} | {d['hot_us']:.2f} µs | {d['cold_us']:.2f} µs |")
+        print("\n" + json.dumps(m))
+        return 0
     n_state, n_req, reps, steps = (300, 100, 3, 150) if args.quick else (2000, 500, 15, 600)
     port = free_port()
     with Bus(BusConfig.server(port)) as bus:
@@ -383,6 +394,89 @@ def main() -> int:
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
     return 0
+
+
+class _NoPut:
+    """Stands in for a Zenoh publisher, so ``publish`` is timed without the put itself."""
+
+    def put(self, data: bytes) -> None:
+        pass
+
+
+class _Sample:
+    """What the bus's sample callback reads from a Zenoh sample: kind, key and payload."""
+
+    def __init__(self, kind: object, key: str, data: bytes) -> None:
+        self.kind, self.key_expr, self.payload = kind, key, self
+        self._data = data
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def to_bytes(self) -> bytes:
+        return self._data
+
+
+def micro(n: int) -> dict:
+    """The bus's Python per message, in one process with the Zenoh calls left out (put and delivery):
+    hot (a tight loop, best of 5) and cold (the CPU caches flushed before each call, median), µs."""
+    with Bus(BusConfig()) as bus:
+        real = bus._session
+        probe: list = []
+        sub = real.declare_subscriber("bench/probe", probe.append)
+        real.put("bench/probe", b"x")
+        deadline = time.monotonic() + 2.0
+        while not probe and time.monotonic() < deadline:
+            time.sleep(0.001)
+        sub.undeclare()
+        kind = probe[0].kind  # a real SampleKind.PUT, without importing zenoh here
+        state = messages.RobotState(x_m=1.5, y_m=-2.0, yaw_rad=0.3, vx_mps=0.2, mode="exploring", mission_id="m-1",
+                                    mission_status="exploring", step=42, status_text="heading to frontier 2")  # fmt: skip
+        bus.publish(A, state)
+        for route in bus._routes.values():
+            route.pub = _NoPut()
+        captured: list = []
+
+        class Capture:  # records the sample callback the bus declares
+            def __getattr__(self, name: str) -> object:
+                return getattr(real, name)
+
+            def declare_subscriber(self, key: str, cb: object, *a: object, **kw: object) -> object:
+                captured.append(cb)
+                return real.declare_subscriber(key, cb, *a, **kw)
+
+        bus._session = Capture()
+        bus.subscribe(f"drnav/{A}/state", lambda rid, m: None, history=False)
+        bus._session = real
+        on_sample = captured[0]
+        frame = codec.encode(state.model_copy(update={"robot_id": A, "seq": 1}))
+        sample = _Sample(kind, f"drnav/{A}/state", frame)
+        for _ in range(100):  # past the inline probation
+            on_sample(sample)
+        time.sleep(0.1)
+        fns = {
+            "codec.encode": lambda: codec.encode(state),
+            "codec.decode": lambda: codec.decode(frame),
+            "publish (no put)": lambda: bus.publish(A, state),
+            "receive (sample to callback)": lambda: on_sample(sample),
+        }
+        out: dict = {}
+        junk = np.ones(16 << 20, np.uint8)  # bigger than the caches
+        for name, f in fns.items():
+            best = float("inf")
+            for _ in range(5):
+                t0 = time.perf_counter()
+                for _ in range(n):
+                    f()
+                best = min(best, (time.perf_counter() - t0) / n * 1e6)
+            cold = []
+            for _ in range(max(200, n // 10)):
+                junk.sum()
+                t0 = time.perf_counter()
+                f()
+                cold.append((time.perf_counter() - t0) * 1e6)
+            out[name] = {"hot_us": best, "cold_us": float(np.median(cold))}
+    return out
 
 
 def sweep(steps: int) -> int:
