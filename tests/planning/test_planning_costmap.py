@@ -87,3 +87,25 @@ def test_bad_costmap_input() -> None:
         Costmap(np.zeros((2, 2), np.uint8), 0.0, (0.0, 0.0))
     with pytest.raises(ValueError, match="rotated"):
         Costmap.from_occupancy(OccupancyMap(np.zeros((2, 2), np.int8), 0.1, (0.0, 0.0), origin_yaw_rad=0.5))
+
+
+def test_costmap_keeps_the_inflation_distance_transform_as_clearance() -> None:
+    """``from_occupancy`` keeps the metres-to-nearest-lethal field its inflation used (read-only); a cost map
+    from a bare array or ``with_cost`` has none until ``lethal_clearance_m()`` computes the same field."""
+    state = np.zeros((30, 40), np.int8)
+    state[10, 12] = 100
+    state[25:, 30:] = 100
+    state[0:3, 0:3] = -1
+    cm = Costmap.from_occupancy(OccupancyMap(state, 0.05, (0.0, 0.0)))
+    assert cm.clearance_m is not None and cm.clearance_m.dtype == np.float32
+    assert not cm.clearance_m.flags.writeable
+    ii, jj = np.mgrid[0:30, 0:40]
+    lethal = np.argwhere(cm.cost == LETHAL)
+    d = np.min(np.hypot(ii[..., None] - lethal[:, 0], jj[..., None] - lethal[:, 1]), axis=-1) * 0.05
+    assert np.allclose(cm.clearance_m, d, atol=1e-6)
+    for bare in (Costmap(cm.cost, cm.res_m, cm.origin_xy_m), cm.with_cost(cm.cost)):
+        assert bare.clearance_m is None
+        assert np.allclose(bare.lethal_clearance_m(), d, atol=1e-6)
+        assert bare.clearance_m is not None  # kept after the first call
+    with pytest.raises(ValueError, match="clearance_m shape"):
+        Costmap(cm.cost, cm.res_m, cm.origin_xy_m, clearance_m=np.zeros((2, 2)))
