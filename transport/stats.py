@@ -28,6 +28,7 @@ class BusStats:
     """A snapshot of a bus's counters (``bus.stats``); totals plus a breakdown per key and per reason."""
 
     published: int = 0
+    """Messages published (the bus counts them per route, under the lock each publish holds anyway)."""
     received: int = 0
     delivered: int = 0
     dropped_decode: int = 0
@@ -53,10 +54,6 @@ class StatsRecorder:
         if ks is None:
             ks = self._s.per_key[key] = KeyStats()
         return ks
-
-    def published(self, n: int = 1) -> None:
-        with self._lock:
-            self._s.published += n
 
     # received() and delivered() run for every message: the per-key lookup is inlined.
     def received(self, key: str) -> None:
