@@ -11,6 +11,7 @@ pasture() { for s in $1; do for m in $M; do stage $B --suite pasture:$s --method
 stream_a() {
   for n in 50 100 150 200; do
     for m in $M; do stage $B --suite robothor --method $m --episodes $n --out $R/robothor/$m; done
+    pasture "hidden hidden-distract" $((n / 2))
   done
   for p in weak-validator strong-validator perfect; do
     for m in esc doubly-right; do
@@ -18,7 +19,6 @@ stream_a() {
     done
   done
   for m in fbe esc doubly-right; do stage $B --suite robothor --method $m --world-priors shuffled --episodes 50 --out $R/shuffled/$m; done
-  for n in 50 100; do pasture "hidden hidden-distract" $n; done
   bash bench/results/run_control.sh
 }
 stream_b() {
