@@ -1,6 +1,7 @@
 #!/bin/bash
 # Results runner. Every stage resumes from its JSONL, so re-running continues where it stopped; counts grow in
-# rounds so that a run cut short still has balanced tables. Two streams split the work for two cores:
+# rounds so that a run cut short still has balanced tables (and every section of docs/results.md early). Two
+# streams split the work for two cores:
 #   bash bench/results/run_all.sh a &   bash bench/results/run_all.sh b &   (or "all" for both in sequence)
 cd "$(dirname "$0")/../.."
 B=".venv/bin/drnav bench --workers 1 --no-progress --seed 0"
@@ -9,10 +10,12 @@ M="fbe esc doubly-right doubly-right-mv oracle-perception"
 stage() { echo "== $(date -u +%H:%M:%S) $*"; "$@" 2>&1 | tail -1; }
 pasture() { for s in $1; do for m in $M; do stage $B --suite pasture:$s --method $m --episodes $2 --out $R/pasture-$s/$m; done; done; }
 stream_a() {
-  for n in 50 100 150 200; do
-    for m in $M; do stage $B --suite robothor --method $m --episodes $n --out $R/robothor/$m; done
-    pasture "hidden hidden-distract" $((n / 2))
-  done
+  robothor_round() {
+    for m in $M; do stage $B --suite robothor --method $m --episodes $1 --out $R/robothor/$m; done
+    pasture "hidden hidden-distract" $(($1 / 2))
+  }
+  robothor_round 50
+  robothor_round 100
   for p in weak-validator strong-validator perfect; do
     for m in esc doubly-right; do
       stage $B --suite robothor --method $m --perception-profile $p --episodes 50 --out $R/sweep-$p/$m
@@ -20,6 +23,8 @@ stream_a() {
   done
   for m in fbe esc doubly-right; do stage $B --suite robothor --method $m --world-priors shuffled --episodes 50 --out $R/shuffled/$m; done
   bash bench/results/run_control.sh
+  robothor_round 150
+  robothor_round 200
 }
 stream_b() {
   for n in 25 50 75 100; do pasture "uncommon appearance appearance-distract spatial spatial-distract" $n; done

@@ -85,36 +85,50 @@ def subset(path, n):
     )
 
 
-print(
-    "\n### Validator-quality sweep (RoboTHOR-style, the same episodes for every row)\n\n| profile | method | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
-)
-for p in ["weak-validator", "glip-like", "strong-validator", "perfect"]:
-    for m in ["esc", "doubly-right"]:
-        sw = load(f"sweep-{p}/{m}") if p != "glip-like" else None
-        n = sw["episodes"] if sw else 20
-        row = subset(f"robothor/{m}" if p == "glip-like" else f"sweep-{p}/{m}", n)
-        if row:
-            print(f"| {p} | `{m}` | {row} |")
+SWEEP = ["weak-validator", "strong-validator", "perfect"]
+print("\n### Validator-quality sweep (RoboTHOR-style, the same episodes for every row)\n")
+if not any(load(f"sweep-{p}/{m}") for p in SWEEP for m in ["esc", "doubly-right"]):
+    print("Not run yet in this snapshot (`run_all.sh a` runs it after the main robothor rounds).")
+else:
+    print("| profile | method | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|")
+    for p in ["weak-validator", "glip-like", "strong-validator", "perfect"]:
+        for m in ["esc", "doubly-right"]:
+            counts = [load(f"sweep-{q}/{m}") for q in SWEEP]
+            n = min((c["episodes"] for c in counts if c), default=0)
+            row = subset(f"robothor/{m}" if p == "glip-like" else f"sweep-{p}/{m}", n) if n else None
+            if row:
+                print(f"| {p} | `{m}` | {row} |")
 
-print(
-    "\n### Shuffled-priors control (RoboTHOR-style)\n\n| method | world | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
-)
-for m in ["fbe", "esc", "doubly-right"]:
-    sh = load(f"shuffled/{m}")
-    n = sh["episodes"] if sh else 20
-    for w, p in [("default", f"robothor/{m}"), ("shuffled", f"shuffled/{m}")]:
-        row = subset(p, n)
-        if row:
-            print(f"| `{m}` | {w} | {row} |")
+print("\n### Shuffled-priors control (RoboTHOR-style)\n")
+if not any(load(f"shuffled/{m}") for m in ["fbe", "esc", "doubly-right"]):
+    print("Not run yet in this snapshot (`run_all.sh a` runs it after the sweep).")
+else:
+    print("| method | world | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|")
+    for m in ["fbe", "esc", "doubly-right"]:
+        sh = load(f"shuffled/{m}")
+        if not sh:
+            continue
+        for w, p in [("default", f"robothor/{m}"), ("shuffled", f"shuffled/{m}")]:
+            row = subset(p, sh["episodes"])
+            if row:
+                print(f"| `{m}` | {w} | {row} |")
+
+
+def records(path):
+    """The finished episodes a run's summary.json counts (indices below its episode count), status ok."""
+    s = load(path)
+    f = R / path / "episodes.jsonl"
+    if not s or not f.exists():
+        return []
+    recs = [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
+    return [r for r in recs if r.get("status") == "ok" and r["index"] < s["episodes"]]
 
 
 def claims(path):
-    f = R / path / "episodes.jsonl"
-    if not f.exists():
-        return None
-    recs = [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
-    recs = [r for r in recs if r.get("status") == "ok"]
+    recs = records(path)
     n = len(recs)
+    if not n:
+        return None
     claimed = [r for r in recs if r["stopped"] and r["info"].get("nav_status") == "succeeded"]
     gave_up = [r for r in recs if r["stopped"] and r["info"].get("nav_status") != "succeeded"]
     right = sum(r["success"] for r in claimed)
@@ -136,12 +150,7 @@ for m in METHODS:
         print(f"| `{m}` | {c} |")
 print("\n### Why episodes end (PASTURE-style, all splits pooled)\n\n" + HDR)
 for m in METHODS:
-    rows = []
-    for sp in SPLITS:
-        f = R / f"pasture-{sp}" / m / "episodes.jsonl"
-        if f.exists():
-            rows += [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
-    rows = [r for r in rows if r.get("status") == "ok"]
+    rows = [r for sp in SPLITS for r in records(f"pasture-{sp}/{m}")]
     if not rows:
         continue
     n = len(rows)
@@ -154,9 +163,11 @@ for m in METHODS:
         f"{sum(r['info'].get('verdicts', 0) for r in rows) / n:.0f} |"
     )
 
-print(
-    "\n### Commonsense ablation: the same ESC agent with ESC's PSL frontiers or the nearest frontier\n\n| world | frontier policy | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
-)
+print("\n### Commonsense ablation: the same ESC agent with ESC's PSL frontiers or the nearest frontier\n")
+if not any(load(f"control-{w}/esc-{p}") for w in ["default", "shuffled"] for p in ["esc", "nearest"]):
+    print("Not run yet in this snapshot (`run_control.sh`, the last stage of `run_all.sh a`).")
+else:
+    print("| world | frontier policy | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|")
 for w in ["default", "shuffled"]:
     for pol in ["esc", "nearest"]:
         s = load(f"control-{w}/esc-{pol}")
