@@ -14,14 +14,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from agent.perception.hf.loading import load_model_and_processor, to_pil
-from agent.perception.hf.phrases import (
-    Phrase,
-    cxcywh_to_xyxy,
-    detections_from_scores,
-    prompt_phrases,
-    thresholds_for,
-)
+from agent.perception.hf.loading import load_model_and_processor, to_device, to_pil
+from agent.perception.hf.phrases import Phrase, cxcywh_to_xyxy, detections_for_prompts, prompt_phrases
 from agent.perception.imaging import LatencyLog, rgb_of
 from agent.perception.registry import BackendLoadError
 from agent.perception.types import Detection, Prompts
@@ -107,10 +101,7 @@ class GroundingDinoInitiator:
         phrases: list[Phrase] = prompt_phrases(prompts, c.target_text)
         text = " ".join(p.text + "." for p in phrases)
         inputs = self.processor(images=to_pil(rgb), text=text, return_tensors="pt")
-        inputs = {
-            k: (v.to(self.device, self.dtype) if v.is_floating_point() else v.to(self.device))
-            for k, v in inputs.items()
-        }
+        inputs = to_device(inputs, self.device, self.dtype)
         with torch.inference_mode():
             out = self.model(**inputs)
         probs = out.logits[0].float().sigmoid().cpu().numpy()  # (queries, text tokens)
@@ -120,18 +111,8 @@ class GroundingDinoInitiator:
             np.stack([probs[:, s].max(axis=1) for s in spans], axis=1) if spans else np.zeros((len(probs), 0))
         )
         boxes = cxcywh_to_xyxy(out.pred_boxes[0].float().cpu().numpy(), w, h)
-        thr, room_thr = thresholds_for(prompts, c.threshold, c.room_threshold)
-        dets = detections_from_scores(
-            scores,
-            boxes,
-            phrases,
-            threshold=thr,
-            room_threshold=room_thr,
-            nms_iou=c.nms_iou,
-            max_detections=c.max_detections,
-            width=w,
-            height=h,
-            next_id=self._next_id,
+        dets = detections_for_prompts(
+            scores, boxes, phrases, prompts, c, width=w, height=h, next_id=self._next_id
         )
         self._next_id = max([d.det_id for d in dets], default=self._next_id)
         return dets

@@ -88,6 +88,11 @@ def load_model_and_processor(
     return model, processor, dev, dt
 
 
+def to_device(inputs: Any, device: Any, dtype: Any) -> dict[str, Any]:
+    """A processor's tensors on ``device``; floating-point ones also cast to the model's ``dtype``."""
+    return {k: (v.to(device, dtype) if v.is_floating_point() else v.to(device)) for k, v in inputs.items()}
+
+
 def to_pil(rgb: np.ndarray) -> Any:
     from PIL import Image
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -91,3 +92,37 @@ def detections_from_scores(
             out.append(Detection(next_id + len(out) + 1, ph.label, round(float(score[q]), 4), box, ph.kind))
     out.sort(key=lambda d: -d.score)
     return out[:max_detections]
+
+
+class DetectorThresholds(Protocol):
+    threshold: float
+    room_threshold: float
+    nms_iou: float
+    max_detections: int
+
+
+def detections_for_prompts(
+    phrase_scores: np.ndarray,
+    boxes_xyxy: np.ndarray,
+    phrases: list[Phrase],
+    prompts: Prompts,
+    cfg: DetectorThresholds,
+    *,
+    width: int,
+    height: int,
+    next_id: int,
+) -> list[Detection]:
+    """:func:`detections_from_scores` with a detector config's thresholds (lowered by the prompts if asked)."""
+    thr, room_thr = thresholds_for(prompts, cfg.threshold, cfg.room_threshold)
+    return detections_from_scores(
+        phrase_scores,
+        boxes_xyxy,
+        phrases,
+        threshold=thr,
+        room_threshold=room_thr,
+        nms_iou=cfg.nms_iou,
+        max_detections=cfg.max_detections,
+        width=width,
+        height=height,
+        next_id=next_id,
+    )

@@ -18,7 +18,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from agent.perception.hf.loading import load_model_and_processor, to_pil
+from agent.perception.hf.loading import load_model_and_processor, to_device, to_pil
 from agent.perception.imaging import LatencyLog, crop_rgb, draw_box, encode_jpeg, rgb_of
 from agent.perception.registry import BackendLoadError
 from agent.perception.types import Detection, TargetSpec, Verdict, VerdictKind
@@ -92,10 +92,7 @@ class _VqaValidator:
     def _inputs(self, rgb: np.ndarray, question: str) -> dict[str, Any]:
         text = self.config.prompt_template.format(question=question)
         inputs = self.processor(images=to_pil(rgb), text=text, return_tensors="pt")
-        return {
-            k: (v.to(self.device, self.dtype) if v.is_floating_point() else v.to(self.device))
-            for k, v in inputs.items()
-        }
+        return to_device(inputs, self.device, self.dtype)
 
     def first_token_logits(self, inputs: dict[str, Any]) -> Any:
         """Float32 logits over the vocabulary for the first answer token (one forward pass)."""
