@@ -19,14 +19,11 @@ After ``close()`` (idempotent, also run at exit) callbacks are no longer called 
 
 from __future__ import annotations
 
-import atexit
 import functools
 import logging
 import threading
 import time
-import weakref
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import zenoh
@@ -36,9 +33,9 @@ from transport import codec, keys, messages
 from transport.config import BusConfig, short_error
 from transport.delivery import BusHandle, Worker, current_worker, in_inline_delivery
 from transport.errors import BusClosedError, BusOpenError, BusTimeoutError, NoResponderError, RemoteError
-from transport.mapstream import MapTileCache
 from transport.messages import WireMessage
 from transport.qos import CONGESTION, PRIORITY, QOS, latest_selectors
+from transport.routes import PUT, Counter, Latest, QueryKey, Route, Topic, close_at_exit, with_header
 from transport.stats import BusStats, LogLimiter, StatsRecorder
 
 log = logging.getLogger(__name__)
@@ -50,116 +47,6 @@ AliveCallback = Callable[[str, bool], None]
 """``callback(robot_id, alive)``, called on the watcher's worker thread."""
 QueryHandler = Callable[[Any], WireMessage]
 """``handler(request) -> reply``, called on a Zenoh thread; it may block briefly."""
-
-
-class _Latest:
-    """What this bus last published for one robot, to answer snapshot requests."""
-
-    def __init__(self) -> None:
-        self.state: messages.RobotState | None = None
-        self.frontiers: messages.Frontiers | None = None
-        self.path: messages.Path | None = None
-        self.map = MapTileCache()
-
-    def recorder(self, cls: type[WireMessage]) -> Callable[[Any], None] | None:
-        """The function that records a published message of this type, or None if snapshots skip it."""
-        if cls is messages.RobotState:
-            return lambda m: setattr(self, "state", m)
-        if cls is messages.MapUpdate:
-            return self.map.apply
-        if cls is messages.Frontiers:
-            return lambda m: setattr(self, "frontiers", m)
-        if cls is messages.Path:
-            return lambda m: setattr(self, "path", m)
-        return None
-
-
-def _close_at_exit(bus: Bus) -> None:
-    """Close the bus when the interpreter exits, even if its owner forgot to.
-
-    zenoh-python runs callbacks on non-daemon Python threads, and the interpreter joins those *before* running
-    ``atexit`` handlers: an open session would hang the exit. ``threading._register_atexit`` (what
-    ``concurrent.futures`` uses) runs before that join. A weak reference keeps the hook from holding the bus.
-    """
-    ref = weakref.ref(bus)
-
-    def hook() -> None:
-        b = ref()
-        if b is not None:
-            b.close()
-
-    register = getattr(threading, "_register_atexit", None)
-    try:
-        if register is None:
-            raise RuntimeError("no threading._register_atexit")
-        register(hook)
-    except RuntimeError:  # interpreter already shutting down, or another Python: fall back
-        atexit.register(hook)
-
-
-def _with_header(msg: WireMessage, robot_id: str, seq: int) -> WireMessage:
-    """``msg.model_copy(update={"robot_id": ..., "seq": ...})``, about 1 µs faster: the same shallow copy
-    (both values were validated by the caller), without model_copy's generic update handling."""
-    sent = _new(type(msg))
-    values = msg.__dict__.copy()
-    values["robot_id"] = robot_id
-    values["seq"] = seq
-    _set(sent, "__dict__", values)
-    _set(sent, "__pydantic_fields_set__", msg.__pydantic_fields_set__ | _HEADER_FIELDS)
-    _set(sent, "__pydantic_extra__", None)  # extra="forbid": never any
-    _set(sent, "__pydantic_private__", None)  # no private attributes on wire messages
-    return sent
-
-
-_new = object.__new__
-_set = object.__setattr__
-_PUT = zenoh.SampleKind.PUT
-
-
-_HEADER_FIELDS = frozenset({"robot_id", "seq"})
-
-
-@dataclass(frozen=True, slots=True)
-class _Topic:
-    """A received topic key, resolved once: whose it is and which message type belongs there."""
-
-    robot_id: str
-    channel: str
-    cls: type[WireMessage]
-
-
-@dataclass
-class _Counter:
-    """The last ``seq`` sent on one key."""
-
-    seq: int = 0
-    lock: threading.Lock = field(default_factory=threading.Lock)
-
-
-@dataclass(frozen=True, slots=True)
-class _Query:
-    """A queryable key and its request and reply types, resolved once per (robot, name)."""
-
-    key: str
-    ke: zenoh.KeyExpr
-    """``key`` parsed once: building a KeyExpr from a string costs about 0.6 µs a call."""
-    req_cls: type[WireMessage]
-    rep_cls: type[WireMessage]
-
-
-@dataclass
-class _Route:
-    """Everything publish() needs for one (robot, message type), resolved once."""
-
-    key: str
-    pub: Any
-    record: Callable[[Any], None] | None
-    """Keeps what snapshots answer with (``_Latest``), for the types they include."""
-    keep_last: bool
-    seq: int = 0
-    published: int = 0
-    """Messages put on this route (counted under ``lock``; ``Bus.stats`` sums them)."""
-    lock: threading.Lock = field(default_factory=threading.Lock)
 
 
 class Bus:
@@ -177,17 +64,17 @@ class Bus:
         self._publishers: dict[str, Any] = {}
         self._latest_qbls: dict[str, Any] = {}
         self._last_frame: dict[str, bytes] = {}
-        self._routes: dict[tuple[str, type[WireMessage]], _Route] = {}
-        self._topics: dict[str, _Topic | str] = {}
-        self._seq: dict[str, _Counter] = {}
+        self._routes: dict[tuple[str, type[WireMessage]], Route] = {}
+        self._topics: dict[str, Topic | str] = {}
+        self._seq: dict[str, Counter] = {}
         """Query key -> the seq counter of the requests and replies this bus sends there."""
-        self._queries: dict[tuple[str, str], _Query] = {}
+        self._queries: dict[tuple[str, str], QueryKey] = {}
         self._handles: list[BusHandle] = []
-        self._latest: dict[str, _Latest] = {}
+        self._latest: dict[str, Latest] = {}
         self._stats = StatsRecorder()
         self._max_bytes = self.config.max_payload_bytes
         self._limiter = LogLimiter(log, self.config.log_interval_s)
-        _close_at_exit(self)
+        close_at_exit(self)
 
     # ------------------------------------------------------------ lifecycle
 
@@ -312,24 +199,24 @@ class Bus:
         counter = self._seq.get(key)
         if counter is None:
             with self._lock:
-                counter = self._seq.setdefault(key, _Counter())
+                counter = self._seq.setdefault(key, Counter())
         with counter.lock:
             seq = msg.seq or counter.seq + 1
             if seq > counter.seq:
                 counter.seq = seq
-        return _with_header(msg, robot_id, seq)
+        return with_header(msg, robot_id, seq)
 
-    def _query(self, robot_id: str, name: str) -> _Query:
+    def _query(self, robot_id: str, name: str) -> QueryKey:
         """Validate once per (robot, queryable) and keep what requests there need."""
         key = keys.query_key(robot_id, name)
         req_cls, rep_cls = messages.QUERYABLES[name]
-        query = _Query(key, zenoh.KeyExpr(key), req_cls, rep_cls)
+        query = QueryKey(key, zenoh.KeyExpr(key), req_cls, rep_cls)
         if len(self._queries) > 10_000:  # many robots come and go: do not grow without bound
             self._queries.clear()
         self._queries[(robot_id, name)] = query
         return query
 
-    def _route(self, robot_id: str, cls: type[WireMessage]) -> _Route:
+    def _route(self, robot_id: str, cls: type[WireMessage]) -> Route:
         """Validate once per (robot, message type) and keep what publishing there needs."""
         topic = messages.topic_of(cls)
         key = keys.topic_key(robot_id, topic)
@@ -338,10 +225,10 @@ class Bus:
             route = self._routes.get((robot_id, cls))
             if route is None:
                 pub = self._publisher(key, topic)
-                route = _Route(
+                route = Route(
                     key=key,
                     pub=pub,
-                    record=self._latest.setdefault(robot_id, _Latest()).recorder(cls),
+                    record=self._latest.setdefault(robot_id, Latest()).recorder(cls),
                     keep_last=key in self._latest_qbls,
                 )
                 self._routes[(robot_id, cls)] = route
@@ -365,7 +252,7 @@ class Bus:
             seq = msg.seq or route.seq + 1
             if seq > route.seq:
                 route.seq = seq
-            sent = _with_header(msg, robot_id, seq)
+            sent = with_header(msg, robot_id, seq)
             data = codec.encode(sent)
             if len(data) > self._max_bytes:
                 raise ValueError(f"{type(msg).__name__} of {len(data)} bytes exceeds max_payload_bytes")
@@ -427,7 +314,7 @@ class Bus:
 
         def on_sample(sample: zenoh.Sample) -> None:
             # _accept() inlined: this runs for every sample.
-            if worker.closing or sample.kind != _PUT:
+            if worker.closing or sample.kind != PUT:
                 return
             key = str(sample.key_expr)
             if history:
@@ -481,14 +368,14 @@ class Bus:
         self._stats.dropped_decode(key, reason)
         self._limiter.warn(key, f"bad payload ({reason})", detail)
 
-    def _topic(self, key: str) -> _Topic | str:
+    def _topic(self, key: str) -> Topic | str:
         """What a received key means, or the reason it is not a drnav topic key (cached: keys repeat)."""
         topic = self._topics.get(key)
         if topic is None:
             try:
                 parsed = keys.parse_key(key)
                 if parsed.is_topic:
-                    topic = _Topic(parsed.robot_id, parsed.channel, messages.TOPICS[parsed.channel])
+                    topic = Topic(parsed.robot_id, parsed.channel, messages.TOPICS[parsed.channel])
                 else:
                     topic = f"{parsed.channel!r} is not a topic"
             except ValueError as e:
