@@ -4,6 +4,10 @@ Operators get a robot selector, a target box with Find, Cancel, E-STOP and Relea
 (mission state, step, last verdict) and notifications on verdicts and mission end. Button callbacks run on
 viser's thread pool (blocking is fine there) and go through the same ``MissionControl`` as the HTTP API, after
 re-checking the clicking client's role.
+
+A client gets its panel once the relay has linked it (``server.relay``): that gives its role and, for the
+dashboard's 3D iframe, the dashboard view (tab) it belongs to. ``focus_view`` points every client of a view at
+the robot the dashboard selected (camera and panel selector), and remembers it for a client that links later.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import viser
 from .auth import Role
 from .fleet import Fleet
 from .missions import MissionControl, Outcome
-from .relay import ViserRoles
+from .relay import LINK_LABEL, ViserRoles
 from .scene import SceneView
 
 log = logging.getLogger(__name__)
@@ -32,12 +36,18 @@ class _Panel:
     role: Role
     robot: Any
     status: Any
+    view: str | None = None
+    """The dashboard view (tab) this client is the 3D iframe of, if any."""
     selected: str | None = None
     controls: list[Any] = field(default_factory=list)
+    look_at_m: tuple[float, float, float] | None = None
+    """Where the browser reports its camera looks (map-scene frame, metres), from its own camera messages."""
+    focus_target_m: tuple[float, float, float] | None = None
+    """Where the server last pointed this client's camera."""
 
 
 class GuiPanels:
-    """Builds and updates one panel per connected viser client."""
+    """Builds and updates one panel per connected viser client, and focuses dashboard views' cameras."""
 
     def __init__(
         self,
@@ -54,6 +64,9 @@ class GuiPanels:
         self.scene = scene
         self._lock = threading.Lock()
         self._panels: dict[int, _Panel] = {}
+        self._roles: dict[int, Role] = {}
+        self._view_focus: dict[str, str] = {}
+        """view id -> robot the dashboard last selected (kept for an iframe that links later)."""
         self._last_verdict: dict[str, str] = {}
         self._mission: dict[str, dict[str, Any]] = {}
         self.refused_clicks = 0
@@ -66,21 +79,45 @@ class GuiPanels:
         ids = [r["id"] for r in self.fleet.list()]
         return ids or [NO_ROBOT]
 
+    def role_for_client(self, client_id: int | None) -> Role:
+        """A linked client's role; VIEWER for any other (unlinked, unknown, gone)."""
+        with self._lock:
+            return self._roles.get(client_id, Role.VIEWER) if client_id is not None else Role.VIEWER
+
     def _on_connect(self, client: viser.ClientHandle) -> None:
-        role = self.roles.role_for_client(self.server, client.client_id)
+        # Nothing but the hidden link input until the relay answers it: the panel depends on the role.
+        link = client.gui.add_text(LINK_LABEL, initial_value="", visible=False)
+        link.on_update(lambda ev, c=client: self._on_link(c, str(ev.target.value)))
+
+    def _on_link(self, client: viser.ClientHandle, nonce: str) -> None:
+        with self._lock:
+            if client.client_id in self._roles:
+                return  # linked once; a later value is not a new identity
+        found = self.roles.claim(nonce)
+        if found is None:
+            log.warning("viser client %s sent an unknown link: no panel", client.client_id)
+            return
+        with self._lock:
+            self._roles[client.client_id] = found.role
+        self._build_panel(client, found.role, found.view)
+
+    def _build_panel(self, client: viser.ClientHandle, role: Role, view: str | None) -> None:
         gui = client.gui
         options = self._robot_options()
-        # Start on the robot that is doing something (a mission, else online), not just the first by name.
+        with self._lock:
+            wanted = self._view_focus.get(view) if view else None
+        # The dashboard's selection first; else the robot doing something (a mission, else online).
         robots = self.fleet.list()
         busy = [r["id"] for r in robots if r["mission_id"]] + [r["id"] for r in robots if r["online"]]
-        first = busy[0] if busy else options[0]
+        first = wanted if wanted in options else (busy[0] if busy else options[0])
         gui.add_markdown(
             f"**drnav mission control** · {'operator' if role is Role.OPERATOR else 'viewer (read-only)'}"
         )
         robot = gui.add_dropdown("Robot", options, initial_value=first)
         status = gui.add_markdown("")
-        panel = _Panel(client, role, robot, status, selected=None if first == NO_ROBOT else first)
+        panel = _Panel(client, role, robot, status, view=view, selected=None if first == NO_ROBOT else first)
         robot.on_update(lambda _ev, p=panel: self._on_select(p))
+        client.camera.on_update(lambda cam, p=panel: self._on_camera(p, cam))
         if role is Role.OPERATOR:
             target = gui.add_text("Target", initial_value="", hint="object to find, e.g. Mug")
             find = gui.add_button("Find", icon=viser.Icon.SEARCH, color="blue")
@@ -97,9 +134,62 @@ class GuiPanels:
         self._render_status(panel)
         self._on_select(panel)
 
+    @staticmethod
+    def _on_camera(panel: _Panel, cam: Any) -> None:
+        try:
+            x, y, z = (float(v) for v in cam.look_at)
+        except (AssertionError, TypeError, ValueError):
+            return
+        panel.look_at_m = (x, y, z)
+
+    # ------------------------------------------------------------ dashboard views
+
+    def focus_view(self, view: str, robot_id: str) -> int:
+        """Point every 3D client of dashboard ``view`` at ``robot_id``; remembered for clients that link later.
+
+        Returns how many clients were moved. The panel's own selector follows, so its status and commands
+        are about the same robot the dashboard shows.
+        """
+        with self._lock:
+            self._view_focus[view] = robot_id
+            panels = [p for p in self._panels.values() if p.view == view]
+        for p in panels:
+            options = self._robot_options()
+            if robot_id not in options:
+                continue
+            if tuple(p.robot.options) != tuple(options):
+                p.robot.options = options
+            if p.robot.value != robot_id:
+                p.robot.value = robot_id  # viser runs on_update (so _on_select) for a server-side change too
+            else:
+                self._on_select(p)  # same robot: re-centre on it (the operator may have looked elsewhere)
+        return len(panels)
+
+    def view_state(self, view: str) -> dict[str, Any] | None:
+        """The focus of dashboard ``view`` and of each of its 3D clients; None if the view is unknown."""
+        with self._lock:
+            robot = self._view_focus.get(view)
+            panels = [p for p in self._panels.values() if p.view == view]
+        if robot is None and not panels:
+            return None
+        return {
+            "view_id": view,
+            "robot_id": robot,
+            "clients": [
+                {
+                    "client_id": p.client.client_id,
+                    "robot_id": p.selected,
+                    "focus_m": list(p.focus_target_m) if p.focus_target_m else None,
+                    "look_at_m": list(p.look_at_m) if p.look_at_m else None,
+                }
+                for p in panels
+            ],
+        }
+
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
             self._panels.pop(client.client_id, None)
+            self._roles.pop(client.client_id, None)
 
     def _panels_list(self) -> list[_Panel]:
         with self._lock:
@@ -109,7 +199,7 @@ class GuiPanels:
 
     def _authorised(self, panel: _Panel, event: Any) -> bool:
         cid = getattr(event, "client_id", None)
-        role = self.roles.role_for_client(self.server, cid) if cid is not None else Role.VIEWER
+        role = self.role_for_client(cid)
         if role is not Role.OPERATOR or panel.role is not Role.OPERATOR:
             self.refused_clicks += 1
             log.warning("viser client %s (%s) tried to command a robot: refused", cid, role)
@@ -163,9 +253,12 @@ class GuiPanels:
             try:
                 # Up first: without it the client keeps its own up axis and can end up under the map plane.
                 cam = panel.client.camera
-                cam.up = (0.0, 0.0, 1.0)
-                cam.position = (off[0] + x - 5.0, off[1] + y - 5.0, 7.0)
-                cam.look_at = (off[0] + x, off[1] + y, 0.0)
+                target = (float(off[0] + x), float(off[1] + y), 0.0)
+                with panel.client.atomic():
+                    cam.up = (0.0, 0.0, 1.0)
+                    cam.position = (target[0] - 5.0, target[1] - 5.0, 7.0)
+                    cam.look_at = target
+                panel.focus_target_m = target
             except Exception:  # noqa: BLE001 - camera state arrives with the client's first camera message
                 log.debug("could not move client %s camera", panel.client.client_id)
         self._render_status(panel)
@@ -191,10 +284,16 @@ class GuiPanels:
 
     def on_robot(self, view: dict[str, Any]) -> None:
         options = self._robot_options()
+        with self._lock:
+            focus = dict(self._view_focus)
         for p in self._panels_list():
             if tuple(p.robot.options) != tuple(options):
                 p.robot.options = options
-                if p.selected is None and options[0] != NO_ROBOT:
+                wanted = focus.get(p.view) if p.view else None
+                if wanted in options and p.selected != wanted:
+                    # The dashboard selected a robot this panel had not heard of yet.
+                    p.robot.value = wanted  # runs _on_select through on_update
+                elif p.selected is None and options[0] != NO_ROBOT:
                     p.robot.value = options[0]
                     p.selected = options[0]
             if p.selected == view["id"]:

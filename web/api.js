@@ -38,3 +38,5 @@ export const startMission = (robot, target, description) =>
   api("POST", `/robots/${encodeURIComponent(robot)}/missions`, description ? { target, description } : { target });
 export const cancelMission = (id) => api("POST", `/missions/${encodeURIComponent(id)}/cancel`);
 export const setEstop = (robot, engage) => api(engage ? "POST" : "DELETE", `/robots/${encodeURIComponent(robot)}/estop`);
+export const focusView = (view, robot) =>
+  api("PUT", `/views/${encodeURIComponent(view)}/focus`, { robot_id: robot });

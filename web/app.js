@@ -1,37 +1,73 @@
 // drnav dashboard: robots, mission form, live timeline, history, 3D view, E-STOP. No build step.
-import { ApiError, cancelMission, getMe, getMission, listMissions, listRobots, setEstop, startMission } from "./api.js";
+import { ApiError, cancelMission, focusView, getMe, getMission, listMissions, listRobots, setEstop, startMission } from "./api.js";
 import { showHistory, showMission } from "./history.js";
 import { el, eventItem, insertByStamp, proposalItem, statusBadge, timelineFromDetail, verdictItem } from "./timeline.js";
 
 const $ = (id) => document.getElementById(id);
 const ACTIVE = new Set(["accepted", "exploring", "verifying"]);
 const TERMINAL = new Set(["succeeded", "failed", "canceled", "interrupted"]);
-const S = { me: null, robots: new Map(), selected: null, shown: null, missions: new Map(), stream: null };
+const S = { me: null, robots: new Map(), selected: null, shown: null, missions: new Map(), stream: null, view: newViewId() };
+
+// This tab's 3D view: a random id on the iframe's WebSocket URL ties its viser client to this tab, so selecting a
+// robot here can move that camera (PUT /api/v1/views/{id}/focus). getRandomValues works on plain http too.
+function newViewId() {
+  const bytes = crypto.getRandomValues(new Uint8Array(16));
+  return [...bytes].map((b) => b.toString(16).padStart(2, "0")).join("");
+}
+
+function viserSrc() {
+  const ws = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/viser?view=${S.view}`;
+  return `/viser/?websocket=${encodeURIComponent(ws)}`;
+}
+
+async function focus3d(robotId) {
+  try { await focusView(S.view, robotId); }
+  catch (e) { if (!(e instanceof ApiError && e.status === 404)) console.warn("3D focus failed", e); }
+}
 
 function robotState(r) {
   if (!r.online) return "offline";
   return r.stale ? "stale" : "online";
 }
 
+// One <li> per robot, kept across renders: state arrives at 10 Hz per robot, and a list rebuilt under the
+// pointer would swallow clicks (press and release landing on different, replaced elements fire no click).
+const robotItems = new Map();
+
+function robotItem(id) {
+  let li = robotItems.get(id);
+  if (!li) {
+    li = el("li", { class: "robot", dataset: { robot: id }, onclick: () => select(id) });
+    robotItems.set(id, li);
+  }
+  return li;
+}
+
 function renderRobots() {
   const list = $("robot-list");
   const robots = [...S.robots.values()].sort((a, b) => a.id.localeCompare(b.id));
   if (!robots.length) { list.replaceChildren(el("li", { class: "empty muted" }, "No robots yet.")); return; }
-  list.replaceChildren(...robots.map((r) => {
+  const items = robots.map((r) => {
     const state = robotState(r);
     const actions = S.me?.can_command && r.online ? el("div", { class: "actions" },
       r.estop ? el("button", { class: "secondary release", onclick: (e) => { e.stopPropagation(); estop(r.id, false); } }, "Release e-stop")
         : el("button", { class: "secondary stop-one", onclick: (e) => { e.stopPropagation(); estop(r.id, true); } }, "E-stop")) : null;
-    return el("li", { class: `robot${r.id === S.selected ? " selected" : ""}`, dataset: { robot: r.id, state },
-        onclick: () => select(r.id) },
+    const li = robotItem(r.id);
+    li.className = `robot${r.id === S.selected ? " selected" : ""}`;
+    li.dataset.state = state;
+    li.replaceChildren(
       el("div", { class: "name" }, el("span", { class: "dot" }), r.id,
         el("span", { class: `badge ${state === "stale" ? "stale" : ""}`, dataset: { role: "state" } }, state),
         r.estop ? el("span", { class: "badge estop" }, "E-STOP") : null),
       el("div", { class: "meta" }, `${r.mode || "–"}${r.step !== null && r.step !== undefined ? ` · step ${r.step}` : ""}`,
         r.pose ? ` · (${r.pose.x.toFixed(1)}, ${r.pose.y.toFixed(1)})` : ""),
-      r.status_text ? el("div", { class: "meta" }, r.status_text) : null,
-      actions);
-  }));
+      ...(r.status_text ? [el("div", { class: "meta" }, r.status_text)] : []),
+      ...(actions ? [actions] : []));
+    return li;
+  });
+  // Re-append only when the order or membership changed, so the items under the pointer stay in place.
+  const current = [...list.children];
+  if (current.length !== items.length || current.some((n, i) => n !== items[i])) list.replaceChildren(...items);
 }
 
 function renderHead() {
@@ -68,6 +104,7 @@ async function showMissionLive(id) {
 async function select(robotId) {
   S.selected = robotId;
   renderRobots();
+  focus3d(robotId);
   const r = S.robots.get(robotId);
   let id = r?.mission_id;
   if (!id) {
@@ -189,7 +226,7 @@ async function route() {
   $("live").hidden = !live;
   $("history").hidden = live;
   if (live) {
-    if ($("viser").getAttribute("src") === "about:blank") $("viser").src = "/viser/";
+    if ($("viser").getAttribute("src") === "about:blank") $("viser").src = viserSrc();
     return;
   }
   const detail = hash.match(/^#\/missions\/(.+)$/);

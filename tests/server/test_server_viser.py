@@ -43,9 +43,11 @@ def _click(uuid: str) -> bytes:
 
 
 class ViserClient:
-    def __init__(self, url: str, token: str) -> None:
+    """A headless viser client through the relay; ``view`` names the dashboard view it belongs to."""
+
+    def __init__(self, url: str, token: str, view: str | None = None) -> None:
         self.ws = connect(
-            url.replace("http://", "ws://") + "/viser",
+            url.replace("http://", "ws://") + "/viser" + (f"?view={view}" if view else ""),
             subprotocols=[PROTO],
             additional_headers={"Authorization": f"Bearer {token}"},
             open_timeout=10,
@@ -68,6 +70,21 @@ class ViserClient:
 
     def markdown(self) -> str:
         return " ".join(m["props"]["_markdown"] for m in self.messages if m["type"] == "GuiMarkdownMessage")
+
+    def look_at(self) -> tuple[float, float, float] | None:
+        """The last camera look-at point the server sent (not the initial default), scene frame, metres."""
+        sent = [m for m in self.messages if m["type"] == "SetCameraLookAtMessage" and not m.get("initial")]
+        return tuple(sent[-1]["look_at"]) if sent else None
+
+    def dropdown_value(self, label: str) -> str | None:
+        """The current value of the panel's dropdown ``label`` (creation, then updates from the server)."""
+        uuid, value = None, None
+        for m in self.messages:
+            if m["type"] == "GuiDropdownMessage" and m["props"]["label"] == label:
+                uuid, value = m["uuid"], m["value"]
+            elif m["type"] == "GuiUpdateMessage" and m["uuid"] == uuid and "value" in m["updates"]:
+                value = m["updates"]["value"]
+        return value
 
     def close(self) -> None:
         self.ws.close()

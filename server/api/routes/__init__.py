@@ -2,7 +2,7 @@
 
 from fastapi import APIRouter
 
-from . import estop, events, health, me, missions, robots, stats, viser, web
+from . import estop, events, health, me, missions, robots, stats, views, viser, web
 
 
 def all_routers() -> list[APIRouter]:
@@ -15,6 +15,7 @@ def all_routers() -> list[APIRouter]:
         estop.router,
         events.router,
         stats.router,
+        views.router,
         viser.router,
         web.router,
     ]

@@ -33,5 +33,7 @@ def stats(ctx: ContextDep, _user: CurrentUser) -> dict[str, Any]:
             "render_errors": getattr(ctx.scene, "render_errors", 0),
             "viewer_messages_dropped": dict(ctx.roles.dropped),
             "refused_gui_clicks": getattr(ctx.gui, "refused_clicks", 0),
+            "linked_clients": ctx.roles.links,
+            "refused_links": ctx.roles.bad_links,
         },
     }

@@ -1,8 +1,8 @@
 """``/viser/``: the 3D view, relayed from the loopback viser server behind the same auth.
 
 HTTP assets are fetched from viser and returned; the WebSocket (``/viser``, which viser's client derives from
-the page URL) is relayed frame by frame with viser's ``viser-v<version>`` subprotocol. See ``server.relay`` for
-how roles are enforced per connection.
+the page URL, or from ``?websocket=`` as the dashboard sets it) is relayed frame by frame with viser's
+``viser-v<version>`` subprotocol. See ``server.relay`` for how roles and dashboard views are tied to a connection.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from fastapi.responses import RedirectResponse
 from websockets.asyncio.client import connect
 
 from ...deps import ContextDep, CurrentUser, websocket_principal
-from ...relay import viser_subprotocol
+from ...relay import LinkWatcher, link_answer, viser_subprotocol
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +52,9 @@ async def viser_socket(ws: WebSocket) -> None:
     if proto is None:
         await ws.close(code=1002)
         return
-    nonce = ctx.roles.issue(principal.role)
+    # The dashboard's iframe names its view (tab) on the WebSocket URL, so the server can focus that tab's 3D
+    # view on the robot selected in the dashboard (see server.relay and PUT /api/v1/views/{id}/focus).
+    nonce = ctx.roles.issue(principal.role, ws.query_params.get("view"))
     try:
         upstream = await connect(
             f"ws://127.0.0.1:{ctx.viser_port}/?drnav={nonce}",
@@ -69,10 +71,15 @@ async def viser_socket(ws: WebSocket) -> None:
         return
     await ws.accept(subprotocol=proto)
 
+    watcher = LinkWatcher()
+
     async def down() -> None:
         async for frame in upstream:
             if isinstance(frame, bytes):
                 await ws.send_bytes(frame)
+                uuid = watcher.feed(frame) if not watcher.done else None
+                if uuid is not None:
+                    await upstream.send(link_answer(uuid, nonce))
             else:
                 await ws.send_text(frame)
 
