@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 from scipy import ndimage
 
@@ -76,6 +77,23 @@ def label_components(trav: np.ndarray) -> np.ndarray:
     return labels.astype(np.int32, copy=False)
 
 
+def fill_component(trav: np.ndarray, cell: tuple[int, int]) -> tuple[tuple[slice, slice], np.ndarray]:
+    """The 4-connected component of ``trav`` (C-contiguous bool) holding traversable ``cell`` [i, j]: its
+    bounding box and the bool mask of the component over that box (the same set ``label_components`` gives).
+
+    A scanline flood fill (OpenCV, single-threaded) visits only the component, where labelling visits the
+    whole map: 0.1 against 0.6 ms on small_house (500 x 500), 4 against 11 ms on 2000 x 2000 here. The image
+    is the traversable set itself with zero tolerance, so the fill spreads over equal (traversable) cells."""
+    h, w = trav.shape
+    mask = np.zeros((h + 2, w + 2), dtype=np.uint8)
+    flags = 4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8)  # 4-connected, write 1 into the mask only
+    _, _, _, (x, y, bw, bh) = cv2.floodFill(
+        trav.view(np.uint8), mask, (int(cell[1]), int(cell[0])), 0, 0, 0, flags
+    )
+    box = (slice(y, y + bh), slice(x, x + bw))
+    return box, mask[1 + y : 1 + y + bh, 1 + x : 1 + x + bw].view(bool)
+
+
 def cell_penalty(cost: np.ndarray, cost_weight: float, unknown_penalty: float) -> np.ndarray:
     """Multiplier (>= 1) on the length of a step through a cell: ``1 + cost_weight * c / 252``.
 
@@ -83,6 +101,12 @@ def cell_penalty(cost: np.ndarray, cost_weight: float, unknown_penalty: float) -
     the FMM planner's default ``unknown_speed`` of 0.25)."""
     pen = 1.0 + cost_weight * np.minimum(cost, 253).astype(np.float64) / 252.0
     return np.where(cost == NO_INFORMATION, unknown_penalty, pen)
+
+
+def penalty_table(cost_weight: float, unknown_penalty: float) -> np.ndarray:
+    """(256,) float64: :func:`cell_penalty` of every cost value, so ``table[cost]`` (one gather) gives the same
+    numbers as ``cell_penalty(cost, ...)`` for a uint8 cost array."""
+    return cell_penalty(np.arange(256, dtype=np.uint8), cost_weight, unknown_penalty)
 
 
 def neighbour_offsets(both_ways: bool = False) -> list[tuple[int, int, float]]:

@@ -154,7 +154,7 @@ class MedialAxisPlanner:
         return self._maps.get_or_build(
             costmap,
             None,
-            lambda: build_map_data(costmap, self.config.allow_unknown, self.config.lethal_cost),
+            lambda: build_map_data(costmap, self.config.allow_unknown, self.config.lethal_cost, lazy=True),
         )
 
     def skeleton(self, costmap: Costmap, component: int) -> tuple[SkeletonGraph, bool]:
@@ -179,9 +179,9 @@ class MedialAxisPlanner:
         """Full-map bool skeleton of the start's component (for drawing), or None off the traversable set."""
         md, _ = self._map_data(costmap)
         i, j = costmap.world_to_cell(*start_xy_m)
-        if not costmap.in_bounds(i, j) or md.labels[i, j] == 0:
+        if not costmap.in_bounds(i, j) or not md.trav[i, j]:
             return None
-        sg, _ = self.skeleton(costmap, int(md.labels[i, j]))
+        sg, _ = self.skeleton(costmap, md.component_at((i, j)))
         out = np.zeros(costmap.shape, dtype=bool)
         out[sg.box] = sg.mask
         return out

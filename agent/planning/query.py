@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agent.planning.costmap import NO_INFORMATION, Costmap
-from agent.planning.grid_ops import endpoint_cell, label_components
+from agent.planning.grid_ops import endpoint_cell, fill_component, label_components
 from agent.planning.result import PlanResult, PlanStatus
 
 
@@ -24,10 +24,25 @@ class MapData:
     trav: np.ndarray
     """bool (H, W): cells a path may enter."""
     labels: np.ndarray
-    """int32 (H, W): 4-connected component id, 0 where not traversable."""
+    """int32 (H, W): 4-connected component id, 0 where not traversable. With ``lazy`` only the components
+    asked for so far (:meth:`component_at`) carry their id; every other cell reads 0."""
     known_trav: np.ndarray
     """bool (H, W): traversable and known; smoothing shortcuts stay inside it so they never cut into unknown."""
     _boxes: dict[int, tuple[slice, slice]] = field(default_factory=dict)
+    lazy: bool = False
+    """Components are flood-filled on first use instead of labelling the whole map up front: a cold query
+    then pays for the start's component only (see :func:`grid_ops.fill_component`)."""
+
+    def component_at(self, cell: tuple[int, int]) -> int:
+        """Component id of ``cell`` (0 when it is not traversable); fills it first if ``lazy``."""
+        lab = int(self.labels[cell])
+        if lab or not self.lazy or not self.trav[cell]:
+            return lab
+        box, mask = fill_component(self.trav, cell)
+        lab = len(self._boxes) + 1  # lazy boxes are only ever stored here, one per filled component
+        np.copyto(self.labels[box], lab, where=mask)
+        self._boxes[lab] = box
+        return lab
 
     def box(self, component: int) -> tuple[slice, slice]:
         """Bounding box of one component (computed on first use: maps have many tiny components)."""
@@ -41,11 +56,15 @@ class MapData:
         return b
 
 
-def build_map_data(costmap: Costmap, allow_unknown: bool, lethal_cost: int = 254) -> MapData:
+def build_map_data(
+    costmap: Costmap, allow_unknown: bool, lethal_cost: int = 254, lazy: bool = False
+) -> MapData:
+    """The traversable set and its components; ``lazy`` leaves the labelling to :meth:`MapData.component_at`
+    (same components, numbered in the order they are asked for)."""
     trav = costmap.traversable(allow_unknown, lethal_cost)
-    labels = label_components(trav)
+    labels = np.zeros(trav.shape, dtype=np.int32) if lazy else label_components(trav)
     known = trav & (costmap.cost != NO_INFORMATION) if allow_unknown else trav
-    return MapData(trav=trav, labels=labels, known_trav=known)
+    return MapData(trav=trav, labels=labels, known_trav=known, lazy=lazy)
 
 
 @dataclass(frozen=True)
@@ -112,7 +131,7 @@ def prepare(
             elapsed_ms(t0),
             planner,
         )
-    comp = int(md.labels[sc])
+    comp = md.component_at(sc)
     tol_cells = goal_tolerance_m / costmap.res_m
     r = int(math.ceil(tol_cells))
     gi, gj = gc
@@ -125,7 +144,7 @@ def prepare(
     lab = md.labels[i0:i1, j0:j1]
     ok = near & (lab == comp)
     if not ok.any():
-        if md.trav[gc] or (near & (lab > 0)).any():
+        if md.trav[gc] or (near & md.trav[i0:i1, j0:j1]).any():
             return PlanResult.failure(
                 PlanStatus.OTHER_COMPONENT,
                 f"goal ({gx:.2f}, {gy:.2f}) is not connected to the start's component",

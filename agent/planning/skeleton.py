@@ -25,7 +25,7 @@ from scipy.sparse import csgraph
 from skimage.morphology import skeletonize
 
 from agent.planning.costmap import LETHAL, Costmap
-from agent.planning.grid_ops import cell_penalty, neighbour_offsets
+from agent.planning.grid_ops import neighbour_offsets, penalty_table
 from agent.planning.query import MapData, elapsed_ms
 
 CLEARANCE_CAP_M = 2.0
@@ -76,11 +76,17 @@ class SkeletonGraph:
         every cell (neighbouring cells offer almost the same path)."""
         got = self._reps.get(stride)
         if got is None:
-            ids = np.arange(len(self.node_ij), dtype=np.int32)
-            if stride > 1 and len(ids):
+            n = len(self.node_ij)
+            ids = np.arange(n, dtype=np.int32)
+            if stride > 1 and n:
+                # nodes are in raster order, so a block's first node is its smallest id: a scatter-min into
+                # a table of blocks (np.unique's sort took 6x longer on willow-full's 39,000 nodes)
                 bi, bj = self.node_ij[:, 0] // stride, self.node_ij[:, 1] // stride
-                _, first = np.unique(bi * (int(bj.max()) + 1) + bj, return_index=True)
-                ids = ids[first]
+                bi -= bi[0]
+                key = bi * (int(bj.max()) + 1) + bj
+                first = np.full(int(key.max()) + 1, n, dtype=np.int32)
+                np.minimum.at(first, key, ids)
+                ids = first[first < n]
             got = np.full(self.mask.shape, -1, dtype=np.int32)
             li = self.node_ij[ids, 0] - self.box[0].start
             lj = self.node_ij[ids, 1] - self.box[1].start
@@ -138,44 +144,70 @@ def build_skeleton_graph(
     skel = skeletonize(comp)
     skel_ms = elapsed_ms(t0)
     h, w = skel.shape
-    nodes = np.flatnonzero(skel)
+    nodes = np.flatnonzero(skel)  # raster order in the crop, which is also raster order in the map
     n = len(nodes)
     ii, jj = np.divmod(nodes, w)
-    pen = cell_penalty(costmap.cost[box][ii, jj], cost_weight, unknown_penalty)
+    gi, gj = ii + box[0].start, jj + box[1].start
+    pen = penalty_table(cost_weight, unknown_penalty)[costmap.cost[gi, gj]]
     clear = None
     if need_clearance or clearance_weight > 0:
         clear = crop_clearance_m(costmap, box, max(clearance_ref_m, CLEARANCE_CAP_M))
         if clearance_weight > 0:
             pen = pen * (1.0 + clearance_weight * np.maximum(0.0, 1.0 - clear[ii, jj] / clearance_ref_m))
-    # neighbour lookups in a crop padded by one cell, so no bounds checks: the pad is never a node and never
-    # traversable, which also makes the corner rule a plain lookup
-    wp = w + 2
-    flat = (ii + 1) * wp + (jj + 1)
-    idx = np.full((h + 2) * wp, -1, dtype=np.int32)
-    idx[flat] = np.arange(n, dtype=np.int32)
-    comp_pad = np.zeros((h + 2) * wp, dtype=bool)
-    comp_pad.reshape(h + 2, wp)[1:-1, 1:-1] = comp
-    # (8, n) neighbour and weight tables, filled a direction at a time (contiguous rows); read node-major
-    # (transposed) they give the CSR order directly, so no COO sort. Integer gathers beat boolean masks here.
-    nbr = np.empty((8, n), dtype=np.int32)
-    wt = np.empty((8, n))
-    half_res = 0.5 * costmap.res_m
-    for k, (di, dj, step) in enumerate(neighbour_offsets(both_ways=True)):
-        b_ = idx[flat + (di * wp + dj)]
-        if di and dj:  # no corner cutting: one of the two edge-adjacent cells must be traversable
-            corner = comp_pad[flat + di * wp] | comp_pad[flat + dj]
-            b_ = np.where(corner, b_, -1)
-        nbr[k] = b_
-        np.add(pen, pen[b_], out=wt[k])  # pen[-1] for a missing edge is dropped below
-        wt[k] *= step * half_res
-    nbr_t = nbr.T.ravel()
-    sel = np.flatnonzero(nbr_t >= 0)
-    indptr = np.zeros(n + 1, dtype=np.int32)
-    np.cumsum((nbr >= 0).sum(axis=0), out=indptr[1:])
-    graph = sparse.csr_matrix((wt.T.ravel()[sel], nbr_t[sel], indptr), shape=(n, n))
-    node_ij = np.column_stack([ii + box[0].start, jj + box[1].start]).astype(np.int64)
+    graph = _neighbour_graph(nodes, ii, w, h, comp, pen, 0.5 * costmap.res_m)
+    node_ij = np.column_stack([gi, gj]).astype(np.int64)
     mean_pen = float(pen.mean()) if n else 1.0
     return SkeletonGraph(box, skel, node_ij, graph, skel_ms, clear, mean_pen)
+
+
+_DIRS = neighbour_offsets(both_ways=True)
+_STEP = np.array([st for _, _, st in _DIRS])
+_ORTH = {(di, dj): k for k, (di, dj, _) in enumerate(_DIRS) if not (di and dj)}
+_CORNERS = [(k, _ORTH[(di, 0)], _ORTH[(0, dj)]) for k, (di, dj, _) in enumerate(_DIRS) if di and dj]
+"""(diagonal direction, its two edge-adjacent directions): the corner rule's lookups."""
+
+
+def _neighbour_graph(
+    nodes: np.ndarray, ii: np.ndarray, w: int, h: int, comp: np.ndarray, pen: np.ndarray, half_res: float
+) -> sparse.csr_matrix:
+    """The 8-connected skeleton graph (no corner cutting) as CSR, both directions stored.
+
+    ``nodes`` are the skeleton cells' flat indices in the (h, w) crop ``comp``, in raster order, ``ii`` their
+    rows. Neighbours are looked up a direction at a time (contiguous rows) in an index table over the crop
+    padded by one cell, so there are no bounds checks (the pad is never a node and never in the component,
+    which makes the corner rule two lookups: a diagonal step needs one of its edge-adjacent cells in the
+    component). Read node-major, the (8, n) table is in CSR order (directions in :func:`neighbour_offsets`
+    order), so there is no COO sort; the weights are computed for the existing edges only: length times the
+    mean of the two cells' penalties. ``np.take`` and shifts instead of fancy indexing and ``divmod``: this
+    runs on every cold query (willow-full's 39,000 nodes: 2.5 -> 1.2 ms for this step, same graph)."""
+    n = len(nodes)
+    wp = w + 2
+    size = (h + 2) * wp
+    idx = np.full(size, -1, dtype=np.int32)
+    flat = nodes + 2 * ii + (wp + 1)  # (i + 1) * wp + (j + 1)
+    idx[flat] = np.arange(n, dtype=np.int32)
+    comp_pad = np.zeros(size, dtype=bool)
+    comp_pad.reshape(h + 2, wp)[1:-1, 1:-1] = comp
+    nbr = np.empty((8, n), dtype=np.int32)
+    inside = {}
+    for k, (di, dj, _) in enumerate(_DIRS):
+        off = flat + (di * wp + dj)
+        np.take(idx, off, out=nbr[k])
+        if not (di and dj):
+            inside[k] = comp_pad[off]
+    for k, a, b in _CORNERS:
+        nbr[k][~(inside[a] | inside[b])] = -1
+    counts = (nbr >= 0).sum(axis=0, dtype=np.int32)  # summing contiguous rows: 10x faster than node-major
+    nbr = nbr.T.copy()
+    valid = nbr >= 0
+    sel = np.flatnonzero(valid)  # node-major: entry 8 * row + direction
+    indices = nbr.ravel().take(sel)
+    data = pen.take(sel >> 3)
+    data += pen.take(indices)
+    data *= (_STEP * half_res).take(sel & 7)
+    indptr = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(counts, out=indptr[1:])
+    return sparse.csr_matrix((data, indices, indptr), shape=(n, n))
 
 
 @dataclass(frozen=True)
