@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,6 +29,8 @@ from .scene import SceneView
 log = logging.getLogger(__name__)
 
 NO_ROBOT = "(no robot yet)"
+MAX_VIEWS = 1024
+"""Dashboard views whose focus is remembered (a view is one dashboard tab load)."""
 
 
 @dataclass
@@ -65,8 +68,9 @@ class GuiPanels:
         self._lock = threading.Lock()
         self._panels: dict[int, _Panel] = {}
         self._roles: dict[int, Role] = {}
-        self._view_focus: dict[str, str] = {}
-        """view id -> robot the dashboard last selected (kept for an iframe that links later)."""
+        self._view_focus: OrderedDict[str, str] = OrderedDict()
+        """view id -> robot the dashboard last selected (kept for an iframe that links later; every dashboard
+        load makes a new view, so only the ``MAX_VIEWS`` most recently focused are kept)."""
         self._last_verdict: dict[str, str] = {}
         self._mission: dict[str, dict[str, Any]] = {}
         self.refused_clicks = 0
@@ -152,6 +156,9 @@ class GuiPanels:
         """
         with self._lock:
             self._view_focus[view] = robot_id
+            self._view_focus.move_to_end(view)
+            while len(self._view_focus) > MAX_VIEWS:
+                self._view_focus.popitem(last=False)
             panels = [p for p in self._panels.values() if p.view == view]
         for p in panels:
             options = self._robot_options()
