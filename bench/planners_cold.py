@@ -2,7 +2,8 @@
 
 For the first N seeded pairs of every map (the pairs ``bench/planners.py`` uses) a fresh planner answers one
 query with every cache empty. Each phase is timed inside that same call by wrapping the planner's module
-functions: the traversable set and its 4-connected labelling, ``skeletonize`` alone, the rest of the skeleton
+functions: the traversable set and the flood fill of the start's 4-connected component, ``skeletonize`` alone,
+the rest of the skeleton
 graph build (clearance crop, penalties, CSR), the p_entry / p_exit searches, the Dijkstra, and what remains
 (input checks, chain walk, smoothing, Python overhead). ``replan`` is the same query again on the warm planner:
 the per-query work no cache can remove, which bounds how small the cold overhead can get.
@@ -28,24 +29,26 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import agent.planning.medial_axis as ma  # noqa: E402
+import agent.planning.query as query  # noqa: E402
 import agent.planning.skeleton as sk  # noqa: E402
 from agent.planning import Costmap, get_planner, load_map_yaml  # noqa: E402
 from bench.planners import sample_pairs  # noqa: E402
 
 PHASES = {
-    "label": (ma, ("build_map_data",)),
-    "skeletonize": (sk, ("skeletonize",)),
-    "graph": (ma, ("build_skeleton_graph",)),  # includes skeletonize; subtracted below
-    "ends": (ma, ("visible_within", "nearest_visible", "grid_link")),
-    "dijkstra": (ma, ("with_root", "dijkstra_from_root")),
+    # the traversable set (per map version) and the flood fill of the start's component (per component)
+    "label": ((ma, "build_map_data"), (query, "fill_component")),
+    "skeletonize": ((sk, "skeletonize"),),
+    "graph": ((ma, "build_skeleton_graph"),),  # includes skeletonize; subtracted below
+    "ends": ((ma, "visible_within"), (ma, "nearest_visible"), (ma, "grid_link")),
+    "dijkstra": ((ma, "with_root"), (ma, "dijkstra_from_root")),
 }
 
 
 def instrument(acc: dict[str, float]) -> Callable[[], None]:
     """Wrap the phase functions so each call adds its wall time (ms) to ``acc``; returns an undo."""
     saved = []
-    for phase, (mod, names) in PHASES.items():
-        for name in names:
+    for phase, targets in PHASES.items():
+        for mod, name in targets:
             fn = getattr(mod, name)
             saved.append((mod, name, fn))
 

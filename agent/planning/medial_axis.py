@@ -302,9 +302,12 @@ class MedialAxisPlanner:
         cold_tree = False
         if exits is not None:
             seg = sg.node_uv[entries.nodes[0]] - sg.node_uv[exits.nodes[0]]
-            # first Dijkstra limit: twice the straight entry-exit distance plus 1 m, in edge-cost units
-            bound = (2.0 * float(np.hypot(*seg)) * costmap.res_m + 1.0) * sg.mean_penalty
-            bound += float(exits.cost.max() + entries.cost.max())
+            # first Dijkstra limit: a 30 % detour over the straight entry-exit distance plus 1 m, in edge-cost
+            # units, plus the cheapest lines. The optimum lies within it on 97-100 % of the benchmark pairs
+            # (else the limit grows 4x); twice the distance plus the dearest lines settled 1.3-1.5x more of
+            # the large skeletons for nothing (docs/planners.md, cold time)
+            bound = (1.3 * float(np.hypot(*seg)) * costmap.res_m + 1.0) * sg.mean_penalty
+            bound += float(exits.cost.min() + entries.cost.min())
             tree, k, cold_tree = self._tree(costmap, sg, tree_key, exits, entries, bound)
         if k < 0:  # the goal's visible nodes lie on a skeleton piece the start's cannot reach
             near = int(entries.nodes[np.argmin(entries.cost)])

@@ -19,35 +19,68 @@ from agent.planning.result import PlanResult, PlanStatus
 
 @dataclass(frozen=True)
 class MapData:
-    """Per-map-version facts: the traversable set and its 4-connected components."""
+    """Per-map-version facts: the traversable set and its 4-connected components.
+
+    Built eagerly (``labels`` over the whole map, as the FMM and grid planners use it) or lazily
+    (``labels`` None): a component is then flood-filled the first time a query starts in it, so a cold query
+    pays for the start's component only instead of labelling every cell of the map. Both give the same
+    components; only their ids differ (raster order, or the order they are asked for). Read components
+    through :meth:`component_at`, :meth:`component_mask` and :meth:`in_component`, which work either way."""
 
     trav: np.ndarray
     """bool (H, W): cells a path may enter."""
-    labels: np.ndarray
-    """int32 (H, W): 4-connected component id, 0 where not traversable. With ``lazy`` only the components
-    asked for so far (:meth:`component_at`) carry their id; every other cell reads 0."""
+    labels: np.ndarray | None
+    """int32 (H, W): 4-connected component id, 0 where not traversable; None when built lazily."""
     known_trav: np.ndarray
     """bool (H, W): traversable and known; smoothing shortcuts stay inside it so they never cut into unknown."""
     _boxes: dict[int, tuple[slice, slice]] = field(default_factory=dict)
-    lazy: bool = False
-    """Components are flood-filled on first use instead of labelling the whole map up front: a cold query
-    then pays for the start's component only (see :func:`grid_ops.fill_component`)."""
+    _masks: dict[int, np.ndarray] = field(default_factory=dict)
+    """Lazy: component id -> bool mask over its box, in the order the components were filled (ids 1, 2, ...)."""
 
     def component_at(self, cell: tuple[int, int]) -> int:
-        """Component id of ``cell`` (0 when it is not traversable); fills it first if ``lazy``."""
-        lab = int(self.labels[cell])
-        if lab or not self.lazy or not self.trav[cell]:
-            return lab
+        """Component id of ``cell`` [i, j] (0 when it is not traversable); a lazy map fills it first."""
+        if self.labels is not None:
+            return int(self.labels[cell])
+        if not self.trav[cell]:
+            return 0
+        i, j = cell
+        for comp, mask in self._masks.items():
+            b = self._boxes[comp]
+            if b[0].start <= i < b[0].stop and b[1].start <= j < b[1].stop:
+                if mask[i - b[0].start, j - b[1].start]:
+                    return comp
         box, mask = fill_component(self.trav, cell)
-        lab = len(self._boxes) + 1  # lazy boxes are only ever stored here, one per filled component
-        np.copyto(self.labels[box], lab, where=mask)
-        self._boxes[lab] = box
-        return lab
+        comp = len(self._masks) + 1
+        self._boxes[comp] = box
+        self._masks[comp] = np.ascontiguousarray(mask)
+        return comp
+
+    def component_mask(self, component: int) -> np.ndarray:
+        """bool mask of one component over its bounding box (:meth:`box`)."""
+        if self.labels is None:
+            return self._masks[component]
+        return self.labels[self.box(component)] == component
+
+    def in_component(self, component: int, rows: slice, cols: slice) -> np.ndarray:
+        """bool window ``[rows, cols]`` (non-negative, in bounds): which of its cells lie in the component."""
+        if self.labels is not None:
+            return self.labels[rows, cols] == component
+        out = np.zeros((rows.stop - rows.start, cols.stop - cols.start), dtype=bool)
+        b = self._boxes[component]
+        i0, i1 = max(rows.start, b[0].start), min(rows.stop, b[0].stop)
+        j0, j1 = max(cols.start, b[1].start), min(cols.stop, b[1].stop)
+        if i0 < i1 and j0 < j1:
+            out[i0 - rows.start : i1 - rows.start, j0 - cols.start : j1 - cols.start] = self._masks[
+                component
+            ][i0 - b[0].start : i1 - b[0].start, j0 - b[1].start : j1 - b[1].start]
+        return out
 
     def box(self, component: int) -> tuple[slice, slice]:
         """Bounding box of one component (computed on first use: maps have many tiny components)."""
         b = self._boxes.get(component)
         if b is None:
+            if self.labels is None:  # a lazy map stores the box when it fills the component
+                raise KeyError(f"component {component} has not been filled")
             m = self.labels == component
             rows = np.flatnonzero(m.any(axis=1))
             cols = np.flatnonzero(m[rows[0] : rows[-1] + 1].any(axis=0))
@@ -59,12 +92,11 @@ class MapData:
 def build_map_data(
     costmap: Costmap, allow_unknown: bool, lethal_cost: int = 254, lazy: bool = False
 ) -> MapData:
-    """The traversable set and its components; ``lazy`` leaves the labelling to :meth:`MapData.component_at`
-    (same components, numbered in the order they are asked for)."""
+    """The traversable set and its components (``lazy``: filled on first use, see :class:`MapData`)."""
     trav = costmap.traversable(allow_unknown, lethal_cost)
-    labels = np.zeros(trav.shape, dtype=np.int32) if lazy else label_components(trav)
+    labels = None if lazy else label_components(trav)
     known = trav & (costmap.cost != NO_INFORMATION) if allow_unknown else trav
-    return MapData(trav=trav, labels=labels, known_trav=known, lazy=lazy)
+    return MapData(trav=trav, labels=labels, known_trav=known)
 
 
 @dataclass(frozen=True)
@@ -141,8 +173,8 @@ def prepare(
     # cell centres within the tolerance of the goal point (the goal's own cell always counts)
     d = np.hypot(jj + 0.5 - goal_uv[0], ii + 0.5 - goal_uv[1])
     near = (d <= tol_cells + 1e-9) | ((ii == gi) & (jj == gj))
-    lab = md.labels[i0:i1, j0:j1]
-    ok = near & (lab == comp)
+    inside = md.in_component(comp, slice(i0, i1), slice(j0, j1))
+    ok = near & inside
     if not ok.any():
         if md.trav[gc] or (near & md.trav[i0:i1, j0:j1]).any():
             return PlanResult.failure(
@@ -160,5 +192,5 @@ def prepare(
         )
     order = np.argsort(d[ok], kind="stable")
     cells = np.column_stack([ii[ok], jj[ok]])[order]
-    exact = bool(md.labels[gc] == comp)
+    exact = bool(inside[gi - i0, gj - j0])
     return Query(start_uv, goal_uv, sc, gc, comp, cells, exact)

@@ -139,7 +139,7 @@ def build_skeleton_graph(
     need_clearance: bool = False,
 ) -> SkeletonGraph:
     box = md.box(component)
-    comp = md.labels[box] == component
+    comp = md.component_mask(component)
     t0 = time.perf_counter()
     skel = skeletonize(comp)
     skel_ms = elapsed_ms(t0)

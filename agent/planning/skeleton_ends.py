@@ -129,7 +129,7 @@ def grid_link(
     Returns ``(node, polyline)`` with the polyline (K, 2) in grid units from ``p_uv`` to the node's centre,
     or ``(-1, empty)``."""
     box = sg.box
-    comp = md.labels[box] == component
+    comp = md.component_mask(component)
     costs = np.where(comp, 1.0, np.inf)
     mcp = MCP_Geometric(costs, fully_connected=False)  # 4-connected: no corner cutting
     pi, pj = int(np.floor(p_uv[1])) - box[0].start, int(np.floor(p_uv[0])) - box[1].start
