@@ -11,6 +11,7 @@ Per robot, under ``/robots/<id>``:
 - ``det/<n>``: detections with a world position, as labelled markers, amber while pending, green on agree and
   red on disagree;
 - ``target``: a marker and label where the target was confirmed.
+- ``grid``: a floor grid at the robot's offset (robot 0 sits on the scene's own ``/grid``).
 
 Bus callbacks only record the newest message per layer (the map stream is applied at once, since its deltas
 must not be skipped); a worker thread renders dirty layers at most ``rate_hz`` times a second, so a burst of
@@ -129,6 +130,8 @@ class _RobotScene:
         self.mission_id: str | None = None
         self.last_render_s: dict[str, float] = {}
         self.keyframe_asked_s = 0.0
+        self.grid_drawn = index == 0
+        """Robot 0 sits on the scene's own grid; the others get theirs at their offset on first render."""
 
 
 class SceneView:
@@ -304,6 +307,17 @@ class SceneView:
         scene = self.server.scene
         root = f"/robots/{r.robot_id}"
         off = r.offset
+        if not r.grid_drawn:
+            # So a robot focused before it has a map still shows a floor, like robot 0 on the scene grid.
+            r.grid_drawn = True
+            scene.add_grid(
+                f"{root}/grid",
+                width=20.0,
+                height=20.0,
+                cell_size=1.0,
+                section_size=5.0,
+                position=(off[0], off[1], -0.01),
+            )
         if map_img is not None:
             img, res_m, (x0, y0) = map_img
             h, w = img.shape[:2]

@@ -74,6 +74,11 @@ def test_dashboard_selection_moves_only_its_own_views_camera(two_robots):
                 assert mine.dropdown_value("Robot") == rid
             # The two robots are different places in the scene.
             assert abs(focus["robot-a"][1] - focus["robot-b"][1]) == pytest.approx(SPACING_M, abs=1e-3)
+            # The robot beside the scene's own grid gets a floor grid of its own, so it is visible before it
+            # has a map.
+            beside = max(focus, key=lambda rid: focus[rid][1])
+            grids = {m["name"]: m["props"] for m in mine.messages if m["type"] == "GridMessage"}
+            assert f"/robots/{beside}/grid" in grids, sorted(grids)
             other.pump(0.5)
             assert other.look_at() == other_look and other.dropdown_value("Robot") == "robot-a"
             assert c.get("/api/v1/stats").json()["viser"]["linked_clients"] == 2
