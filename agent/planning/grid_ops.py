@@ -7,6 +7,7 @@ of the two edge-adjacent cells it passes is traversable. Under that rule the rea
 
 from __future__ import annotations
 
+import functools
 import math
 
 import cv2
@@ -103,10 +104,13 @@ def cell_penalty(cost: np.ndarray, cost_weight: float, unknown_penalty: float) -
     return np.where(cost == NO_INFORMATION, unknown_penalty, pen)
 
 
+@functools.lru_cache(maxsize=16)
 def penalty_table(cost_weight: float, unknown_penalty: float) -> np.ndarray:
-    """(256,) float64: :func:`cell_penalty` of every cost value, so ``table[cost]`` (one gather) gives the same
-    numbers as ``cell_penalty(cost, ...)`` for a uint8 cost array."""
-    return cell_penalty(np.arange(256, dtype=np.uint8), cost_weight, unknown_penalty)
+    """(256,) float64, read-only: :func:`cell_penalty` of every cost value, so ``table[cost]`` (one gather)
+    gives the same numbers as ``cell_penalty(cost, ...)`` for a uint8 cost array."""
+    table = cell_penalty(np.arange(256, dtype=np.uint8), cost_weight, unknown_penalty)
+    table.flags.writeable = False
+    return table
 
 
 def neighbour_offsets(both_ways: bool = False) -> list[tuple[int, int, float]]:
@@ -123,6 +127,10 @@ def endpoint_cell(costmap_shape: tuple[int, int], uv: np.ndarray) -> tuple[int, 
     if 0 <= i < costmap_shape[0] and 0 <= j < costmap_shape[1]:
         return (i, j)
     return None
+
+
+_EDGE = 1e-6
+"""Grid units: endpoints this far inside the grid cannot yield an out-of-bounds cell through rounding."""
 
 
 def segments_cells(
@@ -153,14 +161,24 @@ def segments_cells(
             ts.append(t)
     t_all = np.sort(np.concatenate(ts, axis=1), axis=1)  # NaN padding sorts last
     valid = t_all[:, 1:] > t_all[:, :-1]
-    tm = np.where(valid, 0.5 * (t_all[:, 1:] + t_all[:, :-1]), 0.0)
+    tm = 0.5 * (t_all[:, 1:] + t_all[:, :-1])
     weight = np.where(valid, t_all[:, 1:] - t_all[:, :-1], 0.0)
+    if not valid.all():  # skipped pieces take the previous real piece's midpoint (piece 0 is always real)
+        k = valid.shape[1]
+        last = np.where(valid, np.arange(k)[None, :], 0)
+        np.maximum.accumulate(last, axis=1, out=last)
+        last += (np.arange(m) * k)[:, None]
+        tm = tm.ravel().take(last)
     ci = np.floor(p0[:, 1:2] + tm * d[:, 1:2]).astype(np.int64)
     cj = np.floor(p0[:, 0:1] + tm * d[:, 0:1]).astype(np.int64)
-    if not valid.all():  # forward-fill skipped pieces with the previous real cell (piece 0 is always real)
-        idx = np.maximum.accumulate(np.where(valid, np.arange(valid.shape[1])[None, :], 0), axis=1)
-        rows = np.arange(m)[:, None]
-        ci, cj = ci[rows, idx], cj[rows, idx]
+    # endpoints inside the grid by a margin far above rounding: every point between them is too, so every
+    # cell is in bounds (the common case; the planner's segments join cell centres)
+    if m == 0 or (
+        min(p0.min(), p1.min()) >= _EDGE
+        and max(p0[:, 0].max(), p1[:, 0].max()) < w - _EDGE
+        and max(p0[:, 1].max(), p1[:, 1].max()) < h - _EDGE
+    ):
+        return ci, cj, weight, np.ones(m, dtype=bool)
     ok = (ci.min(axis=1) >= 0) & (cj.min(axis=1) >= 0) & (ci.max(axis=1) < h) & (cj.max(axis=1) < w)
     ci = np.minimum(np.maximum(ci, 0), h - 1)
     cj = np.minimum(np.maximum(cj, 0), w - 1)

@@ -50,7 +50,7 @@ class SkeletonGraph:
     option asked for it; see :func:`crop_clearance_m`)."""
     mean_penalty: float = 1.0
     """Mean cell penalty over the nodes: converts metres into edge-cost units for Dijkstra's first limit."""
-    _reps: dict[int, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
+    _reps: dict[int, tuple[np.ndarray, int, int]] = field(default_factory=dict, repr=False, compare=False)
 
     @cached_property
     def node_comp(self) -> np.ndarray:
@@ -70,39 +70,49 @@ class SkeletonGraph:
     def total_weight(self) -> float:
         return float(self.graph.data.sum())
 
-    def block_representatives(self, stride: int) -> np.ndarray:
-        """int32 crop: the node id of one node (the first in raster order) per ``stride`` x ``stride`` block of
-        cells, -1 elsewhere, so a candidate search sees a skeleton chain every ``stride`` cells instead of at
-        every cell (neighbouring cells offer almost the same path)."""
+    def block_representatives(self, stride: int) -> tuple[np.ndarray, int, int]:
+        """One node per ``stride`` x ``stride`` block of map cells (blocks aligned to multiples of ``stride``):
+        the block's first node in raster order, so a candidate search sees a skeleton chain every ``stride``
+        cells instead of at every cell (neighbouring cells offer almost the same path).
+
+        Returns ``(table, bi0, bj0)``: ``table[bi - bi0, bj - bj0]`` is the representative's id in block
+        (bi, bj), -1 for an empty block. Nodes are in raster order, so a block's first node is its smallest id:
+        a scatter-min into the block table (np.unique's sort took 6x longer on willow-full's 39,000 nodes, and
+        the table is 64x smaller than a per-cell one)."""
         got = self._reps.get(stride)
         if got is None:
+            s = max(stride, 1)
             n = len(self.node_ij)
-            ids = np.arange(n, dtype=np.int32)
-            if stride > 1 and n:
-                # nodes are in raster order, so a block's first node is its smallest id: a scatter-min into
-                # a table of blocks (np.unique's sort took 6x longer on willow-full's 39,000 nodes)
-                bi, bj = self.node_ij[:, 0] // stride, self.node_ij[:, 1] // stride
-                bi -= bi[0]
-                key = bi * (int(bj.max()) + 1) + bj
-                first = np.full(int(key.max()) + 1, n, dtype=np.int32)
-                np.minimum.at(first, key, ids)
-                ids = first[first < n]
-            got = np.full(self.mask.shape, -1, dtype=np.int32)
-            li = self.node_ij[ids, 0] - self.box[0].start
-            lj = self.node_ij[ids, 1] - self.box[1].start
-            got[li, lj] = ids
-            self._reps[stride] = got
+            bi, bj = self.node_ij[:, 0] // s, self.node_ij[:, 1] // s
+            bi0, bj0 = (int(bi[0]), int(bj.min())) if n else (0, 0)
+            nbi, nbj = (int(bi[-1]) - bi0 + 1, int(bj.max()) - bj0 + 1) if n else (0, 0)
+            first = np.full(nbi * nbj, n, dtype=np.int32)
+            np.minimum.at(first, (bi - bi0) * nbj + (bj - bj0), np.arange(n, dtype=np.int32))
+            first[first == n] = -1
+            got = self._reps[stride] = (first.reshape(nbi, nbj), bi0, bj0)
         return got
 
     def nodes_near(self, p_uv: np.ndarray, radius_cells: float, stride: int) -> np.ndarray:
-        """Ids of the block representatives (see :meth:`block_representatives`) within ``radius_cells`` of
-        ``p_uv``, found from the crop window around it instead of a distance over every node."""
-        reps = self.block_representatives(stride)
+        """Ids (ascending, i.e. in raster order) of the block representatives (:meth:`block_representatives`)
+        whose cell lies in the crop window of half-width ``ceil(radius_cells)`` around ``p_uv`` and within
+        ``radius_cells`` of it, read from the blocks the window overlaps instead of a distance over every
+        node."""
+        table, bi0, bj0 = self.block_representatives(stride)
+        s = max(stride, 1)
         r = int(math.ceil(radius_cells))
-        ci = int(math.floor(p_uv[1])) - self.box[0].start
-        cj = int(math.floor(p_uv[0])) - self.box[1].start
-        win = reps[max(0, ci - r) : max(0, ci + r + 1), max(0, cj - r) : max(0, cj + r + 1)]
-        ids = win[win >= 0]
+        pi, pj = int(math.floor(p_uv[1])), int(math.floor(p_uv[0]))
+        rows, cols = self.box
+        i_lo, i_hi = max(rows.start, pi - r), min(rows.stop, pi + r + 1)
+        j_lo, j_hi = max(cols.start, pj - r), min(cols.stop, pj + r + 1)
+        if i_lo >= i_hi or j_lo >= j_hi:
+            return np.zeros(0, dtype=np.int64)
+        sub = table[
+            max(0, i_lo // s - bi0) : max(0, (i_hi - 1) // s - bi0 + 1),
+            max(0, j_lo // s - bj0) : max(0, (j_hi - 1) // s - bj0 + 1),
+        ]
+        ids = sub[sub >= 0]
+        ij = self.node_ij[ids]
+        ids = np.sort(ids[(ij[:, 0] >= i_lo) & (ij[:, 0] < i_hi) & (ij[:, 1] >= j_lo) & (ij[:, 1] < j_hi)])
         d2 = ((self.node_uv[ids] - p_uv) ** 2).sum(axis=1)
         return ids[d2 <= radius_cells**2].astype(np.int64)
 

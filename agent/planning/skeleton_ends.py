@@ -15,8 +15,8 @@ from skimage.graph import MCP_Geometric
 
 from agent.planning.costmap import Costmap
 from agent.planning.grid_ops import (
-    cell_penalty,
     crossed_cells_clear,
+    penalty_table,
     segments_cells,
     segments_clear,
     segments_min,
@@ -108,11 +108,13 @@ def line_costs(
     """Cost of the straight lines ``p_uv`` -> each node (crossed cells ``ci, cj`` with length shares ``wt``
     from :func:`segments_cells`), in the skeleton edges' units: length (metres) times the length-weighted mean
     cell penalty along the line, times ``line_weight``."""
-    pen = cell_penalty(costmap.cost[ci, cj], lw.cost_weight, lw.unknown_penalty)
+    pen = penalty_table(lw.cost_weight, lw.unknown_penalty)[costmap.cost[ci, cj]]
     if lw.clearance_weight > 0 and sg.clearance_m is not None:
         b = sg.box
-        li = np.clip(ci - b[0].start, 0, sg.clearance_m.shape[0] - 1)
-        lj = np.clip(cj - b[1].start, 0, sg.clearance_m.shape[1] - 1)
+        li = ci - b[0].start
+        lj = cj - b[1].start
+        np.clip(li, 0, sg.clearance_m.shape[0] - 1, out=li)
+        np.clip(lj, 0, sg.clearance_m.shape[1] - 1, out=lj)
         clr = sg.clearance_m[li, lj]
         pen = pen * (1.0 + lw.clearance_weight * np.maximum(0.0, 1.0 - clr / lw.clearance_ref_m))
     mean_pen = (pen * wt).sum(axis=1) / np.maximum(wt.sum(axis=1), 1e-12)
