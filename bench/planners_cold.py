@@ -39,7 +39,7 @@ PHASES = {
     "label": ((ma, "build_map_data"), (query, "fill_component")),
     "skeletonize": ((sk, "skeletonize"),),
     "graph": ((ma, "build_skeleton_graph"),),  # includes skeletonize; subtracted below
-    "ends": ((ma, "visible_within"), (ma, "nearest_visible"), (ma, "grid_link")),
+    "ends": ((ma, "visible_within_each"), (ma, "nearest_visible"), (ma, "grid_link")),
     "dijkstra": ((ma, "with_root"), (ma, "dijkstra_from_root")),
 }
 

@@ -44,6 +44,18 @@ class VersionCache(Generic[V]):
             self._d.popitem(last=False)
         return value, True
 
+    def lookup(self, costmap: Costmap, extra: Hashable) -> tuple[bool, V | None]:
+        """``(True, value)`` for a valid entry, else ``(False, None)`` (counted as a miss: the caller builds
+        the value and :meth:`put` s it)."""
+        key = (costmap.version, costmap.shape, costmap.res_m, costmap.origin_xy_m, extra)
+        hit = self._d.get(key)
+        if hit is not None and (hit[0] is costmap.cost or np.array_equal(hit[0], costmap.cost)):
+            self._d.move_to_end(key)
+            self.hits += 1
+            return True, hit[1]
+        self.misses += 1
+        return False, None
+
     def put(self, costmap: Costmap, extra: Hashable, value: V) -> None:
         """Store (or replace) the value for this cost map and extra key."""
         key = (costmap.version, costmap.shape, costmap.res_m, costmap.origin_xy_m, extra)

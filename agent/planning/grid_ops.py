@@ -133,6 +133,21 @@ _EDGE = 1e-6
 """Grid units: endpoints this far inside the grid cannot yield an out-of-bounds cell through rounding."""
 
 
+def _crossings(p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(M, 2) first grid line above each segment's lower end, per axis, and the number of grid lines strictly
+    between its ends (int64)."""
+    lo = np.floor(np.minimum(p0, p1)) + 1.0
+    return lo, np.maximum(np.ceil(np.maximum(p0, p1)) - lo, 0.0).astype(np.int64)
+
+
+def segment_pieces(p0_uv: np.ndarray, p1_uv: np.ndarray) -> int:
+    """The width K (pieces per row) of :func:`segments_cells` output for exactly these M >= 1 segments."""
+    p0 = np.asarray(p0_uv, dtype=np.float64).reshape(-1, 2)
+    p1 = np.asarray(p1_uv, dtype=np.float64).reshape(-1, 2)
+    _, counts = _crossings(p0, p1)
+    return 1 + int(counts.max(axis=0).sum())
+
+
 def segments_cells(
     shape: tuple[int, int], p0_uv: np.ndarray, p1_uv: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -147,8 +162,7 @@ def segments_cells(
     m = len(p0)
     h, w = shape
     d = p1 - p0
-    lo = np.floor(np.minimum(p0, p1)) + 1.0
-    counts = np.maximum(np.ceil(np.maximum(p0, p1)) - lo, 0.0).astype(np.int64)  # grid lines strictly between
+    lo, counts = _crossings(p0, p1)
     ts = [np.zeros((m, 1)), np.ones((m, 1))]
     with np.errstate(divide="ignore", invalid="ignore"):
         for ax in (0, 1):

@@ -43,7 +43,7 @@ from agent.planning.skeleton_ends import (
     grid_link,
     nearest_visible,
     trim_ends,
-    visible_within,
+    visible_within_each,
 )
 
 ENDPOINT_CHOICES = ("nearest", "cost")
@@ -195,30 +195,45 @@ class MedialAxisPlanner:
         p_uv: np.ndarray,
         allowed: np.ndarray | None,
     ) -> _Ends | None:
+        return self._ends_each(costmap, md, sg, q, [p_uv], allowed)[0]
+
+    def _ends_each(
+        self,
+        costmap: Costmap,
+        md: MapData,
+        sg: SkeletonGraph,
+        q: Query,
+        points_uv: list[np.ndarray],
+        allowed: np.ndarray | None,
+    ) -> list[_Ends | None]:
+        """The entry (exit) candidates of each point; the "cost" choice checks all their lines in one batch."""
         cfg = self.config
         if cfg.endpoint_choice == "nearest":
-            k = nearest_visible(md.trav, sg, allowed, p_uv, cfg.max_entry_candidates)
-            nodes = np.array([k] if k >= 0 else [], dtype=np.int64)
-            cost = np.zeros(len(nodes))
+            found = []
+            for p_uv in points_uv:
+                k = nearest_visible(md.trav, sg, allowed, p_uv, cfg.max_entry_candidates)
+                nodes = np.array([k] if k >= 0 else [], dtype=np.int64)
+                found.append((nodes, np.zeros(len(nodes))))
         else:
-            radius = cfg.endpoint_radius_m / costmap.res_m
-            nodes, cost = visible_within(
+            found = visible_within_each(
                 costmap,
                 md.trav,
                 sg,
                 allowed,
-                p_uv,
-                radius,
+                points_uv,
+                cfg.endpoint_radius_m / costmap.res_m,
                 cfg.endpoint_max_candidates,
                 self._line_weights,
                 cfg.endpoint_stride_cells,
             )
-        if len(nodes) == 0:
-            k, link = grid_link(md, sg, q.component, p_uv, allowed)
-            if k < 0:
-                return None
-            return _Ends(np.array([k]), np.zeros(1), link)
-        return _Ends(nodes, cost, None)
+        out: list[_Ends | None] = []
+        for p_uv, (nodes, cost) in zip(points_uv, found, strict=True):
+            if len(nodes) == 0:
+                k, link = grid_link(md, sg, q.component, p_uv, allowed)
+                out.append(None if k < 0 else _Ends(np.array([k]), np.zeros(1), link))
+            else:
+                out.append(_Ends(nodes, cost, None))
+        return out
 
     def _tree(
         self,
@@ -285,16 +300,17 @@ class MedialAxisPlanner:
         def fail(why: str) -> PlanResult:
             return PlanResult.failure(PlanStatus.UNREACHABLE, why, elapsed_ms(t0), self.name)
 
-        entries = self._ends(costmap, md, sg, q, q.start_uv, None)
+        # the goal side depends only on the map, the component and the goal point: cached, so a replan to the
+        # same goal searches the robot's side only; a new goal's lines are checked with the start's in one batch
+        exits_key = (q.component, target_uv.tobytes(), -1)
+        have_exits, exits = self._exits.lookup(costmap, exits_key)
+        if have_exits:
+            entries = self._ends(costmap, md, sg, q, q.start_uv, None)
+        else:
+            entries, exits = self._ends_each(costmap, md, sg, q, [q.start_uv, target_uv], None)
+            self._exits.put(costmap, exits_key, exits)
         if entries is None:
             return fail("no skeleton cell reachable from the start")
-        # the goal side depends only on the map, the component and the goal point: cached, so a replan to the
-        # same goal searches the robot's side only
-        exits, _ = self._exits.get_or_build(
-            costmap,
-            (q.component, target_uv.tobytes(), -1),
-            lambda: self._ends(costmap, md, sg, q, target_uv, None),
-        )
         tree_key: tuple = (q.component, target_uv.tobytes(), cfg.endpoint_choice, -1)
         if cfg.endpoint_choice == "nearest" and exits is not None:
             tree_key = (q.component, int(exits.nodes[0]), "nearest", -1)

@@ -17,6 +17,7 @@ from agent.planning.costmap import Costmap
 from agent.planning.grid_ops import (
     crossed_cells_clear,
     penalty_table,
+    segment_pieces,
     segments_cells,
     segments_clear,
     segments_min,
@@ -63,25 +64,66 @@ def visible_within(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Skeleton nodes within ``radius_cells`` of ``p_uv`` that it sees along a clear straight line, and the
     cost of each line (:func:`line_costs`); with ``stride`` > 1 only one node per ``stride`` x ``stride``
-    block is tried (neighbouring skeleton cells offer almost the same path). When none does, the nearest visible node alone (cost 0); empty
-    arrays when no node is visible at all. One pass over the crossed cells gives both visibility and cost."""
-    cand = sg.nodes_near(p_uv, radius_cells, stride)
-    if allowed is not None:
-        cand = cand[allowed[cand]]
-    if len(cand) > max_candidates:
-        d2 = ((sg.node_uv[cand] - p_uv) ** 2).sum(axis=1)
-        cand = cand[np.argpartition(d2, max_candidates - 1)[:max_candidates]]
-    if len(cand):
-        starts = np.repeat(p_uv[None, :], len(cand), axis=0)
-        ci, cj, wt, inb = segments_cells(trav.shape, starts, sg.node_uv[cand])
+    block is tried (neighbouring skeleton cells offer almost the same path). When none does, the nearest
+    visible node alone (cost 0); empty arrays when no node is visible at all. One pass over the crossed cells
+    gives both visibility and cost."""
+    return visible_within_each(
+        costmap, trav, sg, allowed, [p_uv], radius_cells, max_candidates, weights, stride
+    )[0]
+
+
+def visible_within_each(
+    costmap: Costmap,
+    trav: np.ndarray,
+    sg: SkeletonGraph,
+    allowed: np.ndarray | None,
+    points_uv: list[np.ndarray],
+    radius_cells: float,
+    max_candidates: int,
+    weights: LineWeights,
+    stride: int = 1,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`visible_within` for several points (a cold query's start and goal), with one rasterisation
+    and one visibility check for all their candidate lines instead of one per point.
+
+    The results are the same arrays, bit for bit, as one call per point: a line's crossed cells do not
+    depend on the other lines in the batch, only the padding does, so each point's rows are cut back to the
+    width its own batch would have had before they are costed (a row sum over more zero-weight padding could
+    round differently)."""
+    cands = []
+    for p_uv in points_uv:
+        cand = sg.nodes_near(p_uv, radius_cells, stride)
+        if allowed is not None:
+            cand = cand[allowed[cand]]
+        if len(cand) > max_candidates:
+            d2 = ((sg.node_uv[cand] - p_uv) ** 2).sum(axis=1)
+            cand = cand[np.argpartition(d2, max_candidates - 1)[:max_candidates]]
+        cands.append(cand)
+    if sum(len(c) for c in cands):
+        starts = np.concatenate(
+            [np.repeat(p[None, :], len(c), axis=0) for p, c in zip(points_uv, cands, strict=True)]
+        )
+        ends = sg.node_uv[np.concatenate(cands)]
+        ci, cj, wt, inb = segments_cells(trav.shape, starts, ends)
         vis = crossed_cells_clear(trav, ci, cj, inb)
-        if vis.any():
-            cost = line_costs(costmap, sg, p_uv, cand[vis], ci[vis], cj[vis], wt[vis], weights)
-            return cand[vis], cost
-    k = nearest_visible(trav, sg, allowed, p_uv, max_candidates)
-    if k < 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0)
-    return np.array([k], dtype=np.int64), np.zeros(1)
+    out = []
+    first = 0
+    for p_uv, cand in zip(points_uv, cands, strict=True):
+        sl = slice(first, first + len(cand))
+        first = sl.stop
+        if len(cand) and vis[sl].any():
+            rows = np.flatnonzero(vis[sl]) + sl.start
+            k = segment_pieces(starts[sl], ends[sl])  # this point's own batch width
+            nodes = cand[vis[sl]]
+            cost = line_costs(costmap, sg, p_uv, nodes, ci[rows, :k], cj[rows, :k], wt[rows, :k], weights)
+            out.append((nodes, cost))
+            continue
+        near = nearest_visible(trav, sg, allowed, p_uv, max_candidates)
+        if near < 0:
+            out.append((np.zeros(0, dtype=np.int64), np.zeros(0)))
+        else:
+            out.append((np.array([near], dtype=np.int64), np.zeros(1)))
+    return out
 
 
 @dataclass(frozen=True)
