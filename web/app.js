@@ -6,7 +6,7 @@ import { el, eventItem, insertByStamp, proposalItem, statusBadge, timelineFromDe
 const $ = (id) => document.getElementById(id);
 const ACTIVE = new Set(["accepted", "exploring", "verifying"]);
 const TERMINAL = new Set(["succeeded", "failed", "canceled", "interrupted"]);
-const S = { me: null, robots: new Map(), selected: null, shown: null, missions: new Map(), stream: null, view: newViewId() };
+const S = { me: null, robots: new Map(), selected: null, shown: null, missions: new Map(), stream: null, view: newViewId(), refocus: false };
 
 // This tab's 3D view: a random id on the iframe's WebSocket URL ties its viser client to this tab, so selecting a
 // robot here can move that camera (PUT /api/v1/views/{id}/focus). getRandomValues works on plain http too.
@@ -23,6 +23,15 @@ function viserSrc() {
 async function focus3d(robotId) {
   try { await focusView(S.view, robotId); }
   catch (e) { if (!(e instanceof ApiError && e.status === 404)) console.warn("3D focus failed", e); }
+}
+
+// After the event stream comes back (a restarted server forgets views, and viser's client retries only while
+// its own page has focus, which an iframe seldom has): restart the 3D view in place, same view id, and set the
+// focus again once the server reports the selected robot (it may not know it until the robot reconnects).
+function restart3d() {
+  const frame = $("viser");
+  if (frame.getAttribute("src") !== "about:blank") frame.src = viserSrc();
+  S.refocus = true;
 }
 
 function robotState(r) {
@@ -121,6 +130,7 @@ function prepend(node) {
 function onRobot(r) {
   const prev = S.robots.get(r.id);
   S.robots.set(r.id, r);
+  if (S.refocus && r.id === S.selected) { S.refocus = false; focus3d(r.id); }
   if (!S.selected) { select(r.id); return; }
   renderRobots();
   if (r.id === S.selected && r.mission_id && r.mission_id !== S.shown && r.mission_id !== prev?.mission_id) {
@@ -159,8 +169,9 @@ function connect() {
   let opened = false;
   es.onopen = () => {
     conn.textContent = "live"; conn.className = "conn up";
-    // After a reconnect, whatever happened meanwhile is reloaded from the store.
+    // After a reconnect, whatever happened meanwhile is reloaded from the store, and the 3D view restarted.
     if (opened && S.shown) showMissionLive(S.shown);
+    if (opened) restart3d();
     opened = true;
   };
   es.onerror = () => { conn.textContent = "reconnecting…"; conn.className = "conn down"; };

@@ -104,3 +104,33 @@ def test_3d_view_follows_the_robot_selected_in_the_dashboard(
         assert not errors, errors
     finally:
         ctx.close()
+
+
+def test_3d_focus_comes_back_after_a_server_restart(browser, live_server, two_robots, tmp_path):
+    """A restarted server has forgotten the tab's focus and viser's client does not retry in an unfocused
+    iframe; when the dashboard's stream reconnects it restarts the 3D view and sets the focus again."""
+    ctx = browser.new_context(viewport={"width": 1180, "height": 760})
+    page = ctx.new_page()
+    try:
+        page.goto(f"{live_server.url}/?token={OPERATOR_TOKEN}")
+        page.locator('.robot[data-robot="robot-b"][data-state="online"]').wait_for(timeout=15_000)
+        view = _view_id(page)
+        page.locator('.robot[data-robot="robot-b"]').click(timeout=10_000)
+        with live_server.client() as c:
+            wait_for(lambda: c.get(f"/api/v1/views/{view}").json()["robot_id"] == "robot-b", 30, what="focus")
+        live_server.stop()
+        page.locator("#conn.down").wait_for(timeout=15_000)
+        live_server.start()  # same port, database and bus endpoint: the robots come back on their own
+        for rid in ("robot-a", "robot-b"):
+            wait_robot_online(live_server, rid, timeout_s=30)
+        with live_server.client() as c:
+
+            def on_b():
+                r = c.get(f"/api/v1/views/{view}")
+                clients = r.json()["clients"] if r.status_code == 200 else []
+                return len(clients) == 1 and _camera_on(clients[0], "robot-b")
+
+            wait_for(on_b, 45, what="3D view back on robot-b after the restart")
+            page.screenshot(path=str(tmp_path / "after-restart.png"))
+    finally:
+        ctx.close()
