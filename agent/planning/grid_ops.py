@@ -284,7 +284,9 @@ def smooth_chain(trav: np.ndarray, pts_uv: np.ndarray, stride: int) -> np.ndarra
     n = len(pts_uv)
     if stride <= 1 or n <= 2:
         return pts_uv
-    anchors = np.unique(np.append(np.arange(0, n, stride), n - 1))
+    anchors = np.arange(0, n, stride)
+    if anchors[-1] != n - 1:
+        anchors = np.append(anchors, n - 1)
     clear = segments_clear(trav, pts_uv[anchors[:-1]], pts_uv[anchors[1:]])
     keep = np.zeros(n, dtype=bool)
     keep[anchors] = True
