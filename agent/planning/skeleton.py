@@ -158,12 +158,15 @@ def build_skeleton_graph(
     n = len(nodes)
     ii, jj = np.divmod(nodes, w)
     gi, gj = ii + box[0].start, jj + box[1].start
-    pen = penalty_table(cost_weight, unknown_penalty)[costmap.cost[gi, gj]]
+    at = gi * costmap.shape[1] + gj  # flat map index: 1-D takes instead of 2-D fancy indexing
+    pen = penalty_table(cost_weight, unknown_penalty).take(costmap.cost.ravel().take(at))
     clear = None
     if need_clearance or clearance_weight > 0:
         clear = crop_clearance_m(costmap, box, max(clearance_ref_m, CLEARANCE_CAP_M))
         if clearance_weight > 0:
-            pen = pen * (1.0 + clearance_weight * np.maximum(0.0, 1.0 - clear[ii, jj] / clearance_ref_m))
+            # the crop is a view of the cost map's own field when it carries one (the same numbers)
+            c = costmap.clearance_m.ravel().take(at) if costmap.clearance_m is not None else clear[ii, jj]
+            pen = pen * (1.0 + clearance_weight * np.maximum(0.0, 1.0 - c / clearance_ref_m))
     graph = _neighbour_graph(nodes, ii, w, h, comp, pen, 0.5 * costmap.res_m)
     node_ij = np.column_stack([gi, gj]).astype(np.int64)
     mean_pen = float(pen.mean()) if n else 1.0
@@ -204,7 +207,7 @@ def _neighbour_graph(
         off = flat + (di * wp + dj)
         np.take(idx, off, out=nbr[k])
         if not (di and dj):
-            inside[k] = comp_pad[off]
+            inside[k] = comp_pad.take(off)
     for k, a, b in _CORNERS:
         nbr[k][~(inside[a] | inside[b])] = -1
     counts = (nbr >= 0).sum(axis=0, dtype=np.int32)  # summing contiguous rows: 10x faster than node-major
