@@ -97,12 +97,12 @@ class GuiPanels:
         with self._lock:
             if client.client_id in self._roles:
                 return  # linked once; a later value is not a new identity
-        found = self.roles.claim(nonce)
+            found = self.roles.claim(nonce)  # (ViserRoles never calls back here, so nesting its lock is safe)
+            if found is not None:
+                self._roles[client.client_id] = found.role
         if found is None:
             log.warning("viser client %s sent an unknown link: no panel", client.client_id)
             return
-        with self._lock:
-            self._roles[client.client_id] = found.role
         self._build_panel(client, found.role, found.view)
 
     def _build_panel(self, client: viser.ClientHandle, role: Role, view: str | None) -> None:
