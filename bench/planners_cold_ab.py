@@ -10,6 +10,7 @@ the median over the N pairs of each round, then the median over the rounds; the 
 
     .venv/bin/python bench/planners_cold_ab.py --against 4df71eb [--maps small_house,willow-full]
         [--samples 5] [--rounds 5] [--json-out FILE]
+    .venv/bin/python bench/planners_cold_ab.py --against 4df71eb --paths 100   # identical warm paths?
 """
 
 from __future__ import annotations
@@ -94,6 +95,44 @@ def bench_map(yaml_path: Path, versions: dict[str, ModuleType], samples: int, ro
     return out
 
 
+PATH_CONFIGS = {
+    "default": {},
+    "ma-paper": {"endpoint_choice": "nearest", "clearance_weight": 0.0, "smooth_window_cells": 6},
+}
+
+
+def compare_paths(yaml_path: Path, versions: dict[str, ModuleType], n_pairs: int, seed: int) -> list[dict]:
+    """Warm queries as ``bench/planners.py`` runs them (one planner per version, every pair, then the replan
+    from 0.25 m along the path), both lethal costs and both benchmarked configurations: identical paths?"""
+    maps = {k: m.Costmap.from_occupancy(m.load_map_yaml(yaml_path)) for k, m in versions.items()}
+    out = []
+    for lethal_cost in (254, 253):
+        pairs = sample_pairs(maps["after"], n_pairs, seed, lethal_cost)
+        for label, cfg in PATH_CONFIGS.items():
+            planners = {
+                k: m.get_planner("medial-axis", allow_unknown=False, lethal_cost=lethal_cost, **cfg)
+                for k, m in versions.items()
+            }
+            same = total = 0
+            for s, g in pairs:
+                starts = [s]
+                while starts:
+                    start = starts.pop()
+                    res = {k: planners[k].plan(maps[k], start, g) for k in versions}
+                    total += 1
+                    a, b = res["before"], res["after"]
+                    if a.ok and b.ok:
+                        same += bool(np.array_equal(a.path_xy_m, b.path_xy_m))
+                        if start is s:  # the replan, as bench/planners.py does it
+                            d = b.path_xy_m[1] - b.path_xy_m[0]
+                            step = min(1.0, 0.25 / max(float(np.hypot(*d)), 1e-9))
+                            starts.append(tuple(b.path_xy_m[0] + d * step))
+                    else:
+                        same += a.ok == b.ok and a.status.value == b.status.value
+            out.append({"lethal_cost": lethal_cost, "config": label, "identical": [same, total]})
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--against", required=True, help="git revision to compare with (e.g. a commit id)")
@@ -103,11 +142,26 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json-out", default="")
+    ap.add_argument(
+        "--paths",
+        type=int,
+        default=0,
+        help="instead of timing: compare the paths of N warm pairs (+ replans) per map, both lethal costs",
+    )
     args = ap.parse_args()
     names = [n for n in args.maps.split(",") if n]
     yamls = [y for y in sorted(Path(args.maps_dir).glob("*.yaml")) if not names or y.stem in names]
     with tempfile.TemporaryDirectory() as tmp:
         versions = {"before": load_revision(args.against, Path(tmp)), "after": current}
+        if args.paths:
+            for y in yamls:
+                for row in compare_paths(y, versions, args.paths, args.seed):
+                    print(
+                        f"{y.stem:16} lethal_cost {row['lethal_cost']} {row['config']:8} identical paths "
+                        f"{row['identical'][0]}/{row['identical'][1]}",
+                        flush=True,
+                    )
+            return 0
         results = [bench_map(y, versions, args.samples, args.rounds, args.seed) for y in yamls]
     print(
         f"{'map':16} {'cold/skel before':>16} {'after':>6} {'outside skel ms before':>22} {'after':>6} "
