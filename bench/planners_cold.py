@@ -3,9 +3,8 @@
 For the first N seeded pairs of every map (the pairs ``bench/planners.py`` uses) a fresh planner answers one
 query with every cache empty. Each phase is timed inside that same call by wrapping the planner's module
 functions: the traversable set and the flood fill of the start's 4-connected component, ``skeletonize`` alone,
-the rest of the skeleton
-graph build (clearance crop, penalties, CSR), the p_entry / p_exit searches, the Dijkstra, and what remains
-(input checks, chain walk, smoothing, Python overhead). ``replan`` is the same query again on the warm planner:
+the rest of the skeleton graph build (clearance crop, penalties, CSR), the p_entry / p_exit searches, the
+Dijkstra, and what remains (input checks, chain walk, smoothing, Python overhead). ``replan`` is the same query again on the warm planner:
 the per-query work no cache can remove, which bounds how small the cold overhead can get.
 
     .venv/bin/python bench/planners_cold.py [--maps tb3_sandbox,small_house] [--samples 11] [--json-out FILE]

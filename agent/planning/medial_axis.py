@@ -18,7 +18,8 @@ Construction (per query):
 Measured additions (docs/planners.md): clearance-aware edge weights (``clearance_weight``), clearance-bounded
 shortcutting of the skeleton chain (``shortcut_clearance_frac``), staircase smoothing, optional end trimming.
 
-Caches: the traversable set and components per map version; skeleton + CSR graph per (version, component);
+Caches: the traversable set per map version and each component, flood-filled the first time a query starts in
+it; skeleton + CSR graph per (version, component);
 the Dijkstra tree from the goal per (version, component, goal point), so an agent replanning to the same goal
 from a new pose pays only the entry search and a predecessor walk. No Python loop visits pixels.
 """
