@@ -66,7 +66,19 @@ class ServerProcess:
     def zenoh_endpoint(self) -> str:
         return f"tcp/127.0.0.1:{self.zenoh_port}"
 
-    def start(self, timeout_s: float = 30.0) -> ServerProcess:
+    def start(self, timeout_s: float = 30.0, bind_retries: int = 3) -> ServerProcess:
+        """Start the server; when a chosen port was taken meanwhile (free_tcp_port can only pick a port that
+        was free a moment ago), pick new ones and try again, up to ``bind_retries`` times."""
+        for attempt in range(bind_retries + 1):
+            try:
+                return self._start_once(timeout_s)
+            except RuntimeError as e:
+                if "address already in use" not in str(e).lower() or attempt == bind_retries:
+                    raise
+                self.port, self.zenoh_port = free_tcp_port(), free_tcp_port()
+        raise AssertionError("unreachable")
+
+    def _start_once(self, timeout_s: float) -> ServerProcess:
         tokens = self.tmp / "tokens.txt"
         tokens.write_text(f"operator {OPERATOR_TOKEN} alice\nviewer {VIEWER_TOKEN} bob\n")
         self.db = self.db or self.tmp / "drnav.db"

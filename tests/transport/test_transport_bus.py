@@ -127,10 +127,11 @@ def test_late_joiner_gets_last_state_and_exact_map(tcp_port: int) -> None:
             states: list[messages.RobotState] = []
             late.subscribe("drnav/*/state", lambda rid, m: states.append(m))
             follower = MapFollower(late, "sim-0")
-            assert wait_until(lambda: bool(states), 3.0), "no state from the cache"
+            # generous bounds: the history query and the snapshot reply can take seconds on a loaded machine
+            assert wait_until(lambda: bool(states), 10.0), "no state from the cache"
             assert states[-1].step == 2 and states[-1].x_m == 2.0
             assert wait_until(
-                lambda: (d := follower.decoder("sim-0")) is not None and not d.needs_keyframe, 3.0
+                lambda: (d := follower.decoder("sim-0")) is not None and not d.needs_keyframe, 10.0
             )
             dec = follower.decoder("sim-0")
             assert dec is not None and np.array_equal(dec.cells, cells) and dec.origin_xy_m == (-1.0, -2.0)
