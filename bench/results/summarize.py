@@ -27,22 +27,50 @@ def ci(s, k):
     return f"{100 * s[k]:.1f} ({100 * lo:.1f}–{100 * hi:.1f})"
 
 
+sys.path.insert(0, str(R.parents[2]))  # the repo root, so this runs as a plain script
+from agent.bench.harness import summarize  # noqa: E402
+
+
+def common(paths):
+    """The largest n that every run in ``paths`` has finished (its summary's count); 0 if one is missing."""
+    got = [load(p) for p in paths]
+    return min((s["episodes"] for s in got), default=0) if all(got) else 0
+
+
+def first_n(path, n):
+    """The summary of episodes 0..n-1 of a run: the same episodes for every method of a suite and split."""
+    f = R / path / "episodes.jsonl"
+    recs = {}
+    for line in f.read_text().splitlines() if f.exists() else []:
+        try:
+            r = json.loads(line)
+        except json.JSONDecodeError:  # a line torn by a kill; the runner cuts it off on resume
+            continue
+        if r["index"] < n:
+            recs[r["index"]] = r
+    return summarize([recs[i] for i in sorted(recs)], "", "", "") if len(recs) == n and n else None
+
+
+n_rt = common([f"robothor/{m}" for m in METHODS])
 print(
-    "### RoboTHOR-style\n\n| method | episodes | SR % (95% CI) | SPL % (95% CI) | SoftSPL % | DTG m | mean steps |\n|---|---:|---|---|---:|---:|---:|"
+    f"### RoboTHOR-style\n\nEpisodes 0–{n_rt - 1} of every method (the count all five have finished; some runs "
+    "have more, used in no table).\n\n"
+    "| method | episodes | SR % (95% CI) | SPL % (95% CI) | SoftSPL % | DTG m | mean steps |\n|---|---:|---|---|---:|---:|---:|"
 )
 for m in METHODS:
-    s = load(f"robothor/{m}")
+    s = first_n(f"robothor/{m}", n_rt)
     if s:
         print(
-            f"| `{m}` | {s['episodes']} | {ci(s, 'sr')} | {ci(s, 'spl')} | {100 * s['soft_spl']:.1f} | {s['dtg_m']:.2f} | {s.get('mean_steps', float('nan')):.0f} |"
+            f"| `{m}` | {s['episodes']} | {ci(s, 'sr')} | {ci(s, 'spl')} | {100 * s['soft_spl']:.1f} | {s['dtg_m']:.2f} | {s['mean_steps']:.0f} |"
         )
 
-print("\n### PASTURE-style: SR % per split (episodes per split in brackets)\n")
+N_SPLIT = {sp: common([f"pasture-{sp}/{m}" for m in METHODS]) for sp in SPLITS}
+print("\n### PASTURE-style: SR % per split (episodes per split in brackets, the same for every method)\n")
 print("| method | " + " | ".join(SPLITS) + " | avg SR | avg SPL |\n|---|" + "---:|" * (len(SPLITS) + 2))
 for m in METHODS:
     row, srs, spls = [], [], []
     for sp in SPLITS:
-        s = load(f"pasture-{sp}/{m}")
+        s = first_n(f"pasture-{sp}/{m}", N_SPLIT[sp])
         if s:
             row.append(f"{100 * s['sr']:.0f} [{s['episodes']}]")
             srs.append(s["sr"])
@@ -56,13 +84,12 @@ print("\n(95% intervals per split)\n")
 for m in METHODS:
     parts = []
     for sp in SPLITS:
-        s = load(f"pasture-{sp}/{m}")
+        s = first_n(f"pasture-{sp}/{m}", N_SPLIT[sp])
         if s:
             parts.append(f"{sp} {ci(s, 'sr')}")
     if parts:
         print(f"- `{m}`: " + "; ".join(parts))
 
-sys.path.insert(0, str(R.parents[2]))  # the repo root, so this runs as a plain script
 from agent.sim.metrics import bootstrap_interval, wilson_interval  # noqa: E402
 
 
@@ -121,7 +148,8 @@ def records(path):
     if not s or not f.exists():
         return []
     recs = [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
-    return [r for r in recs if r.get("status") == "ok" and r["index"] < s["episodes"]]
+    n = n_rt if path.startswith("robothor/") else N_SPLIT.get(path.split("/")[0].removeprefix("pasture-"), 0)
+    return [r for r in recs if r.get("status") == "ok" and r["index"] < min(n, s["episodes"])]
 
 
 def claims(path):
