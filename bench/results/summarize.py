@@ -5,16 +5,11 @@ import sys
 from pathlib import Path
 
 R = Path(__file__).parent / "runs"
+sys.path.insert(0, str(R.parents[2]))  # the repo root, so this runs as a plain script
+from agent.sim.suites import PASTURE_SPLITS  # noqa: E402
+
 METHODS = ["fbe", "esc", "doubly-right", "doubly-right-mv", "oracle-perception"]
-SPLITS = [
-    "uncommon",
-    "appearance",
-    "appearance-distract",
-    "spatial",
-    "spatial-distract",
-    "hidden",
-    "hidden-distract",
-]
+SPLITS = list(PASTURE_SPLITS)
 
 
 def load(p):
@@ -27,7 +22,6 @@ def ci(s, k):
     return f"{100 * s[k]:.1f} ({100 * lo:.1f}–{100 * hi:.1f})"
 
 
-sys.path.insert(0, str(R.parents[2]))  # the repo root, so this runs as a plain script
 from agent.bench.harness import summarize  # noqa: E402
 
 
@@ -117,7 +111,9 @@ print("\n### Validator-quality sweep (RoboTHOR-style, the same episodes for ever
 if not any(load(f"sweep-{p}/{m}") for p in SWEEP for m in ["esc", "doubly-right"]):
     print("Not run yet in this snapshot (`run_all.sh a` runs it after the main robothor rounds).")
 else:
-    print("| profile | method | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|")
+    print(
+        "| profile | method | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
+    )
     for p in ["weak-validator", "glip-like", "strong-validator", "perfect"]:
         for m in ["esc", "doubly-right"]:
             counts = [load(f"sweep-{q}/{m}") for q in SWEEP]
@@ -130,7 +126,9 @@ print("\n### Shuffled-priors control (RoboTHOR-style)\n")
 if not any(load(f"shuffled/{m}") for m in ["fbe", "esc", "doubly-right"]):
     print("Not run yet in this snapshot (`run_all.sh a` runs it after the sweep).")
 else:
-    print("| method | world | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|")
+    print(
+        "| method | world | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
+    )
     for m in ["fbe", "esc", "doubly-right"]:
         sh = load(f"shuffled/{m}")
         if not sh:
@@ -152,8 +150,8 @@ def records(path):
     return [r for r in recs if r.get("status") == "ok" and r["index"] < min(n, s["episodes"])]
 
 
-def claims(path):
-    recs = records(path)
+def claims(recs):
+    """One row of the "why episodes end" tables over ``recs`` (None when empty)."""
     n = len(recs)
     if not n:
         return None
@@ -173,29 +171,22 @@ HDR = (
 )
 print("\n### Why episodes end (RoboTHOR-style)\n\n" + HDR)
 for m in METHODS:
-    c = claims(f"robothor/{m}")
+    c = claims(records(f"robothor/{m}"))
     if c:
         print(f"| `{m}` | {c} |")
 print("\n### Why episodes end (PASTURE-style, all splits pooled)\n\n" + HDR)
 for m in METHODS:
-    rows = [r for sp in SPLITS for r in records(f"pasture-{sp}/{m}")]
-    if not rows:
-        continue
-    n = len(rows)
-    claimed = [r for r in rows if r["stopped"] and r["info"].get("nav_status") == "succeeded"]
-    gave_up = [r for r in rows if r["stopped"] and r["info"].get("nav_status") != "succeeded"]
-    right = sum(r["success"] for r in claimed)
-    print(
-        f"| `{m}` | {n} | {100 * len(claimed) / n:.0f} | {100 * right / max(1, len(claimed)):.0f} | "
-        f"{100 * (len(claimed) - right) / n:.0f} | {100 * len(gave_up) / n:.0f} | {sum(r['steps'] for r in rows) / n:.0f} | "
-        f"{sum(r['info'].get('verdicts', 0) for r in rows) / n:.0f} |"
-    )
+    c = claims([r for sp in SPLITS for r in records(f"pasture-{sp}/{m}")])
+    if c:
+        print(f"| `{m}` | {c} |")
 
 print("\n### Commonsense ablation: the same ESC agent with ESC's PSL frontiers or the nearest frontier\n")
 if not any(load(f"control-{w}/esc-{p}") for w in ["default", "shuffled"] for p in ["esc", "nearest"]):
     print("Not run yet in this snapshot (`run_control.sh`, the last stage of `run_all.sh a`).")
 else:
-    print("| world | frontier policy | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|")
+    print(
+        "| world | frontier policy | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
+    )
 for w in ["default", "shuffled"]:
     for pol in ["esc", "nearest"]:
         s = load(f"control-{w}/esc-{pol}")
