@@ -10,8 +10,10 @@ import pytest
 
 from tests.transport._helpers import bus_pair, same_content, sample_messages, wait_matched, wait_until
 from transport import RemoteError, codec, keys, messages
+from transport.qos import CONGESTION
 
 MAX_BYTES = 256 * 1024
+BLOCK = CONGESTION["block"]
 
 
 def _bad_payloads(topic: str, rng: random.Random) -> list[tuple[str, bytes]]:
@@ -72,10 +74,11 @@ def test_fuzzed_payloads_on_every_topic_leave_the_subscriber_alive_and_counting(
                 key = keys.topic_key("sim-0", topic)
                 for _round in range(2):  # the second round must not log again
                     for reason, payload in _bad_payloads(topic, rng):
-                        agent._session.put(key, payload)
+                        # Block, not the default drop: a loaded CI machine otherwise sheds some of the storm.
+                        agent._session.put(key, payload, congestion_control=BLOCK)
                         sent_bad[reason] = sent_bad.get(reason, 0) + 1
-            agent._session.put("drnav/sim-0/nonsense", codec.encode(messages.Path()))
-            agent._session.put("drnav/NOT-A-ROBOT/path", codec.encode(messages.Path()))
+            agent._session.put("drnav/sim-0/nonsense", codec.encode(messages.Path()), congestion_control=BLOCK)
+            agent._session.put("drnav/NOT-A-ROBOT/path", codec.encode(messages.Path()), congestion_control=BLOCK)
             total_bad = sum(sent_bad.values()) + 2
             assert wait_until(lambda: server.stats.dropped_decode >= total_bad, 10.0), server.stats
             # Still alive: every good message is delivered after the storm.
