@@ -33,9 +33,16 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from transport import Bus, BusConfig, MapStreamDecoder, MapStreamEncoder, codec, messages  # noqa: E402
+from transport.qos import CONGESTION, PRIORITY, QOS  # noqa: E402
 
 A, B = "bench-a", "bench-b"  # our robot id, the peer's
 RAW = "bench/raw"
+
+
+def state_qos() -> dict:
+    """The bus's QoS for ``state``: the raw ping and pong travel exactly as a RobotState does."""
+    q = QOS["state"]
+    return {"congestion_control": CONGESTION[q.congestion], "priority": PRIORITY[q.priority], "express": q.express}
 
 
 def free_port() -> int:
@@ -76,7 +83,7 @@ def child(port: int) -> int:
         bus.subscribe(f"drnav/{A}/state", on_state, queue_size=1024, history=False)
         bus.subscribe(f"drnav/{A}/map", on_map, queue_size=1024, history=False)
         bus.serve(B, "estop", lambda req: messages.EStopReply(estop=req.engage))
-        pong = raw.declare_publisher(f"{RAW}/pong")
+        pong = raw.declare_publisher(f"{RAW}/pong", **state_qos())
         subs = [
             raw.declare_subscriber(f"{RAW}/ping", lambda s: pong.put(s.payload.to_bytes())),
             raw.declare_subscriber(f"{RAW}/map", lambda s: pong.put(b"ack")),
@@ -124,7 +131,7 @@ def bench_state(bus: Bus, echo: Echo, n: int) -> dict:
     state = messages.RobotState(x_m=1.5, y_m=-2.0, yaw_rad=0.3, vx_mps=0.2, mode="exploring", mission_id="m-1",
                                 mission_status="exploring", step=42, status_text="heading to frontier 2")  # fmt: skip
     payload = codec.encode(state.model_copy(update={"robot_id": A, "seq": 1}))
-    ping = bus._session.declare_publisher(f"{RAW}/ping", express=True)
+    ping = bus._session.declare_publisher(f"{RAW}/ping", **state_qos())
     drnav_rtt, raw_rtt = [], []
     for i in range(n + 50):  # interleaved, so both see the same machine load; the first 50 warm up
         t0 = time.perf_counter()
