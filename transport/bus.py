@@ -22,7 +22,6 @@ from __future__ import annotations
 import functools
 import logging
 import threading
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -31,10 +30,12 @@ import zenoh.ext as zext
 
 from transport import codec, keys, messages
 from transport.config import BusConfig, short_error
-from transport.delivery import BusHandle, Worker, current_worker, in_inline_delivery
-from transport.errors import BusClosedError, BusOpenError, BusTimeoutError, NoResponderError, RemoteError
+from transport.delivery import BusHandle, Worker, in_inline_delivery
+from transport.errors import BusClosedError, BusOpenError
+from transport.liveliness import AliveCallback, LivelinessMixin
 from transport.messages import WireMessage
 from transport.qos import CONGESTION, PRIORITY, QOS, latest_selectors
+from transport.queries import QueryHandler, QueryMixin
 from transport.routes import PUT, Counter, Latest, QueryKey, Route, Topic, close_at_exit, with_header
 from transport.stats import BusStats, LogLimiter, StatsRecorder
 
@@ -43,14 +44,14 @@ log = logging.getLogger(__name__)
 MessageCallback = Callable[[str, WireMessage], None]
 """``callback(robot_id, msg)``, called on the subscription's worker thread, or inline on the Zenoh thread
 when it has proved fast and nothing is queued; never two at once for one subscription, always in order."""
-AliveCallback = Callable[[str, bool], None]
-"""``callback(robot_id, alive)``, called on the watcher's worker thread."""
-QueryHandler = Callable[[Any], WireMessage]
-"""``handler(request) -> reply``, called on a Zenoh thread; it may block briefly."""
+__all__ = ["AliveCallback", "Bus", "MessageCallback", "QueryHandler"]
 
 
-class Bus:
-    """One Zenoh session speaking drnav messages. Use as a context manager or call ``close()``."""
+class Bus(QueryMixin, LivelinessMixin):
+    """One Zenoh session speaking drnav messages. Use as a context manager or call ``close()``.
+
+    Publish, subscribe and the lifecycle live here; query/reply in ``transport.queries`` and liveliness in
+    ``transport.liveliness`` (mixins sharing this session)."""
 
     def __init__(self, config: BusConfig | None = None) -> None:
         self.config = config or BusConfig()
@@ -191,30 +192,6 @@ class Bus:
                     query.reply(ke, data)
 
         return on_query
-
-    def _stamp(self, robot_id: str, key: str, msg: WireMessage) -> WireMessage:
-        """The message as sent on a query key: ``robot_id`` filled in, ``seq`` numbered per key."""
-        if msg.robot_id and msg.robot_id != robot_id:
-            raise ValueError(f"message is about robot {msg.robot_id!r} but is sent as {robot_id!r}")
-        counter = self._seq.get(key)
-        if counter is None:
-            with self._lock:
-                counter = self._seq.setdefault(key, Counter())
-        with counter.lock:
-            seq = msg.seq or counter.seq + 1
-            if seq > counter.seq:
-                counter.seq = seq
-        return with_header(msg, robot_id, seq)
-
-    def _query(self, robot_id: str, name: str) -> QueryKey:
-        """Validate once per (robot, queryable) and keep what requests there need."""
-        key = keys.query_key(robot_id, name)
-        req_cls, rep_cls = messages.QUERYABLES[name]
-        query = QueryKey(key, zenoh.KeyExpr(key), req_cls, rep_cls)
-        if len(self._queries) > 10_000:  # many robots come and go: do not grow without bound
-            self._queries.clear()
-        self._queries[(robot_id, name)] = query
-        return query
 
     def _route(self, robot_id: str, cls: type[WireMessage]) -> Route:
         """Validate once per (robot, message type) and keep what publishing there needs."""
@@ -415,151 +392,3 @@ class Bus:
             log.exception("subscriber callback for %s raised", key)
             return
         self._stats.delivered(key)
-
-    # ------------------------------------------------------------ query / reply
-
-    def serve(self, robot_id: str, name: str, handler: QueryHandler | None = None) -> BusHandle:
-        """Answer requests on ``drnav/<robot_id>/<name>`` with ``handler(request) -> reply``.
-
-        For ``snapshot`` the handler may be omitted: the bus answers from what it published.
-        """
-        key = keys.query_key(robot_id, name)
-        req_cls, rep_cls = messages.QUERYABLES[name]
-        if handler is None:
-            if name != "snapshot":
-                raise ValueError(f"serve({name!r}) needs a handler; only 'snapshot' has a default")
-            handler = lambda _req: self.snapshot(robot_id)  # noqa: E731
-        fn = handler
-        self._check_open()
-        handle = BusHandle(key, [])
-        ke = zenoh.KeyExpr(key)  # parsed once, not per reply
-
-        def on_query(query: zenoh.Query) -> None:
-            with query:
-                if handle.closed or self._closing:
-                    return
-                body = query.payload
-                payload = body.to_bytes() if body is not None else b""
-                self._stats.received(key)
-                try:
-                    req = codec.decode(payload, max_bytes=self._max_bytes)
-                    if type(req) is not req_cls:
-                        raise codec.DecodeError(
-                            "invalid", f"expected {req_cls.__name__}, got {type(req).__name__}"
-                        )
-                except codec.DecodeError as e:
-                    self._drop(key, e.reason, str(e))
-                    query.reply_err(f"bad request: {e}".encode())
-                    return
-                try:
-                    reply = fn(req)
-                    if not isinstance(reply, rep_cls):
-                        raise TypeError(
-                            f"handler returned {type(reply).__name__}, expected {rep_cls.__name__}"
-                        )
-                    data = codec.encode(self._stamp(robot_id, key, reply))
-                except Exception as e:
-                    self._stats.callback_error()
-                    log.exception("handler for %s failed", key)
-                    query.reply_err(f"handler failed: {type(e).__name__}: {e}".encode())
-                    return
-                query.reply(ke, data)
-                self._stats.delivered(key)
-
-        handle._undeclare.append(self._session.declare_queryable(key, on_query))
-        return self._add(handle)
-
-    def request(self, robot_id: str, name: str, msg: WireMessage, timeout_s: float | None = None) -> Any:
-        """Send a request and return the reply message.
-
-        Raises NoResponderError at once if nobody serves the key, BusTimeoutError if no reply came within
-        ``timeout_s`` (default ``config.request_timeout_s``), RemoteError if the responder answered an error.
-        """
-        q = self._queries.get((robot_id, name)) or self._query(robot_id, name)
-        key, rep_cls = q.key, q.rep_cls
-        if not isinstance(msg, q.req_cls):
-            raise TypeError(f"{name!r} takes a {q.req_cls.__name__}, got {type(msg).__name__}")
-        if self._closing:
-            raise BusClosedError("the bus is closed")
-        worker = current_worker()
-        if worker is not None:  # a subscription callback that waits on the bus must not run on a link thread
-            worker.never_inline()
-        timeout_s = self.config.request_timeout_s if timeout_s is None else timeout_s
-        if not timeout_s > 0:
-            raise ValueError(f"timeout_s must be positive, got {timeout_s}")
-        data = codec.encode(self._stamp(robot_id, key, msg))
-        t0 = time.monotonic()
-        try:
-            replies = self._session.get(q.ke, payload=data, timeout=timeout_s)
-        except Exception as e:
-            raise BusClosedError(f"request on {key} failed: {e}") from e
-        for reply in replies:
-            ok = reply.ok
-            if ok is not None:
-                try:
-                    out = codec.decode(ok.payload.to_bytes(), max_bytes=self._max_bytes)
-                except codec.DecodeError as e:
-                    raise RemoteError(key, f"undecodable reply: {e}") from None
-                if type(out) is not rep_cls:
-                    raise RemoteError(key, f"expected {rep_cls.__name__}, got {type(out).__name__}")
-                return out
-            err = reply.err.payload.to_bytes().decode("utf-8", "replace") if reply.err is not None else ""
-            if err == "Timeout":
-                raise BusTimeoutError(key, timeout_s)
-            raise RemoteError(key, err)
-        if time.monotonic() - t0 >= 0.95 * timeout_s:
-            raise BusTimeoutError(key, timeout_s)
-        raise NoResponderError(key)
-
-    # ------------------------------------------------------------ liveliness
-
-    def declare_alive(self, robot_id: str) -> BusHandle:
-        """Hold the liveliness token ``drnav/<robot_id>/alive`` until ``close()`` (or this process dies)."""
-        key = keys.alive_key(robot_id)
-        self._check_open()
-        return self._add(BusHandle(key, [self._session.liveliness().declare_token(key)]))
-
-    def watch_alive(
-        self, callback: AliveCallback, history: bool = True, robot_id: str | None = None
-    ) -> BusHandle:
-        """Call ``callback(robot_id, alive)`` when a robot's token appears or goes (history: current ones too)."""
-        key_expr = keys.ALL_ALIVE if robot_id is None else keys.alive_key(robot_id)
-        self._check_open()
-
-        def deliver(item: tuple[str, bool]) -> None:
-            if self._closing:
-                return
-            try:
-                callback(*item)
-            except Exception:
-                self._stats.callback_error()
-                log.exception("liveliness callback raised")
-
-        worker = Worker(f"drnav-alive:{key_expr}", 1 << 30, deliver, lambda _item: None, inline=False)
-
-        def on_sample(sample: zenoh.Sample) -> None:
-            if worker.closing:
-                return
-            try:
-                parsed = keys.parse_key(str(sample.key_expr))
-            except ValueError as e:
-                self._limiter.warn(str(sample.key_expr), "bad liveliness key", str(e))
-                return
-            worker.push((parsed.robot_id, sample.kind == zenoh.SampleKind.PUT), droppable=False)
-
-        sub = self._session.liveliness().declare_subscriber(key_expr, on_sample, history=history)
-        return self._add(BusHandle(key_expr, [sub], worker))
-
-    def alive_robots(self, timeout_s: float = 1.0) -> list[str]:
-        """Robot ids whose liveliness token is currently up (a liveliness query)."""
-        worker = current_worker()
-        if worker is not None:  # a callback that waits on the bus must not run on a link thread
-            worker.never_inline()
-        out = []
-        for reply in self._session.liveliness().get(keys.ALL_ALIVE, timeout=timeout_s):
-            if reply.ok is not None:
-                try:
-                    out.append(keys.parse_key(str(reply.ok.key_expr)).robot_id)
-                except ValueError:
-                    continue
-        return sorted(set(out))
