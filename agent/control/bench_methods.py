@@ -12,7 +12,8 @@ Each is the same navigator with a different frontier policy, perception and conf
 
 Options (``MethodContext.options``): ``perception_profile`` (default ``glip-like``), ``initiator`` (default
 ``sim``; ``oracle`` for oracle-perception), ``validator`` (default ``sim``), ``planner`` (default ``fmm``),
-and ``--method-opt`` keys ``policy`` (esc|nearest), ``consistent_hits``, ``min_views``, ``fused_p_yes``.
+and ``--method-opt`` keys ``policy`` (esc|nearest), ``consistent_hits``, ``min_views``, ``fused_p_yes``,
+``fallback_lethal_radius_m`` (``NavConfig.fallback_lethal_radius_m``; off by default).
 """
 
 from __future__ import annotations
@@ -74,6 +75,14 @@ class NavMethod:
             fused_p_yes=_float_opt(o, "fused_p_yes", 0.6),
         )
         self.nav = Navigator(get_policy(self.policy_name), get_planner(self.planner_name), self.confirm)
+        if "fallback_lethal_radius_m" in o:
+            r = _float_opt(o, "fallback_lethal_radius_m", 0.0)
+            if not 0.0 < r < self.nav.config.costmap.lethal_radius_m:
+                raise ValueError(
+                    f"option fallback_lethal_radius_m must be in (0, {self.nav.config.costmap.lethal_radius_m})"
+                    f" m, got {r}"
+                )
+            self.nav.config = replace(self.nav.config, fallback_lethal_radius_m=r)
         self.task: EpisodeTask | None = None
 
     def reset(self, task: EpisodeTask, frame: Frame) -> None:
@@ -107,6 +116,10 @@ class NavMethod:
             "verdicts": self._verdicts,
             "perception_ms": round(self._perc_ms, 1),
             "map_cells": int(math.prod(nav.map.shape)) if nav.map is not None else 0,
+            # only with the option, so records of the default configuration stay as they were
+            **(
+                {"fallback_plans": nav.follower.fallback_plans} if nav.config.fallback_lethal_radius_m else {}
+            ),
         }
 
 

@@ -61,6 +61,11 @@ class NavConfig:
     map: MapConfig = field(default_factory=MapConfig)
     frontier: FrontierConfig = field(default_factory=FrontierConfig)
     costmap: CostmapConfig = field(default_factory=lambda: CostmapConfig(lethal_radius_m=0.22))
+    fallback_lethal_radius_m: float | None = None
+    """When no path exists with ``costmap.lethal_radius_m`` (its margin over the robot's radius can close a
+    gap the robot fits through, or the pocket it starts in), plan once more with this lethal radius, e.g. the
+    robot's own 0.18 m, before the goal counts as unreachable; the next replan tries the wider margin again.
+    None (default): never (the published results were run without it)."""
     step: StepConfig = field(default_factory=StepConfig)
 
 

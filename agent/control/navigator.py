@@ -72,6 +72,7 @@ class Navigator:
         self.status: Status = "exploring"
         self.steps = 0
         self.goal: NavGoal | None = None
+        self.follower.config = c  # the owner may have replaced the config since construction
         self.follower.reset(self.map.shape)
         self._ranked: list[ScoredFrontier] = []
         self._ranked_step = -(10**9)

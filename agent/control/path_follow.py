@@ -9,6 +9,7 @@ because objects stand on furniture and the nearest free cell can be farther than
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,8 @@ class PathFollower:
         """Planner calls this mission."""
         self.replans: dict[str, int] = {}
         """Replan count by reason."""
+        self.fallback_plans = 0
+        """Plans that succeeded only with ``NavConfig.fallback_lethal_radius_m``."""
         self.ok = True
         """Whether the last plan (in this step) succeeded."""
         self.reset((0, 0))
@@ -39,6 +42,7 @@ class PathFollower:
         self.planner_name = ""
         self.plans = 0
         self.replans = {}
+        self.fallback_plans = 0
         self.ok = True
         self._dense = np.zeros((0, 2))
         self._path_step = 0
@@ -75,16 +79,15 @@ class PathFollower:
     def plan(self, m: SemanticMap, goal: NavGoal, pose: Pose2D, steps: int, info: StepInfo) -> None:
         """Plan from ``pose`` to ``goal`` on the map's cost map; widens a candidate goal's tolerance if needed."""
         c = self.config
-        cm = to_costmap(m, c.costmap, version=m.version, clear_xy_m=(pose.x_m, pose.y_m))
         start = (pose.x_m, pose.y_m)
-        res = self.planner.plan(cm, start, goal.xy_m, goal_tolerance_m=goal.tolerance_m)
-        if not res.ok and goal.kind == "candidate":
-            for tol in c.candidate_tolerances_m:
-                if tol > goal.tolerance_m:
-                    res = self.planner.plan(cm, start, goal.xy_m, goal_tolerance_m=tol)
-                    if res.ok:
-                        goal.tolerance_m = tol
-                        break
+        cm = to_costmap(m, c.costmap, version=m.version, clear_xy_m=start)
+        res = self._plan_on(cm, goal, start)
+        if not res.ok and c.fallback_lethal_radius_m is not None:
+            narrow = replace(c.costmap, lethal_radius_m=c.fallback_lethal_radius_m)
+            # version None: a cost map of its own in the planners' caches, never confused with the wide one
+            res = self._plan_on(to_costmap(m, narrow, version=None, clear_xy_m=start), goal, start)
+            if res.ok:
+                self.fallback_plans += 1
         self.plans += 1
         self._force = ""
         info.replanned = True
@@ -108,6 +111,18 @@ class PathFollower:
         inside = m.grid.inside(ii, jj)
         self._corridor = (ii[inside], jj[inside])
         self._corridor_obst = int(m.obstacle[ii[inside], jj[inside]].sum())
+
+    def _plan_on(self, cm: Any, goal: NavGoal, start: tuple[float, float]) -> Any:
+        """Plan on one cost map; a candidate goal's tolerance widens in turn until a plan succeeds."""
+        res = self.planner.plan(cm, start, goal.xy_m, goal_tolerance_m=goal.tolerance_m)
+        if not res.ok and goal.kind == "candidate":
+            for tol in self.config.candidate_tolerances_m:
+                if tol > goal.tolerance_m:
+                    res = self.planner.plan(cm, start, goal.xy_m, goal_tolerance_m=tol)
+                    if res.ok:
+                        goal.tolerance_m = tol
+                        break
+        return res
 
     def step(self, m: SemanticMap, goal: NavGoal, pose: Pose2D, steps: int, info: StepInfo) -> Action | None:
         """One action along the (re)planned path to ``goal``; None when no plan reaches it (``ok`` is False)."""
