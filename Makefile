@@ -25,6 +25,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check drnav_cli.py agent server transport tests bench
+	$(BIN)/ruff format --check drnav_cli.py agent server transport tests bench
 	$(BIN)/python -m pytest -q $(ARGS)
 
 lint: $(STAMP)

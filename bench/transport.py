@@ -42,7 +42,11 @@ RAW = "bench/raw"
 def state_qos() -> dict:
     """The bus's QoS for ``state``: the raw ping and pong travel exactly as a RobotState does."""
     q = QOS["state"]
-    return {"congestion_control": CONGESTION[q.congestion], "priority": PRIORITY[q.priority], "express": q.express}
+    return {
+        "congestion_control": CONGESTION[q.congestion],
+        "priority": PRIORITY[q.priority],
+        "express": q.express,
+    }
 
 
 def free_port() -> int:

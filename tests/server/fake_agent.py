@@ -74,7 +74,8 @@ class FakeAgent:
 
     def on_goal(self, req):
         if self.args.hang_goals:
-            time.sleep(3.0)  # longer than the server's timeout in the tests, short enough to shut down quickly
+            # longer than the server's timeout in the tests, short enough to shut down quickly
+            time.sleep(3.0)
         with self.lock:
             if self.estop:
                 return MissionReply(accepted=False, code="estopped", reason="e-stop engaged")

@@ -77,8 +77,12 @@ def test_fuzzed_payloads_on_every_topic_leave_the_subscriber_alive_and_counting(
                         # Block, not the default drop: a loaded CI machine otherwise sheds some of the storm.
                         agent._session.put(key, payload, congestion_control=BLOCK)
                         sent_bad[reason] = sent_bad.get(reason, 0) + 1
-            agent._session.put("drnav/sim-0/nonsense", codec.encode(messages.Path()), congestion_control=BLOCK)
-            agent._session.put("drnav/NOT-A-ROBOT/path", codec.encode(messages.Path()), congestion_control=BLOCK)
+            agent._session.put(
+                "drnav/sim-0/nonsense", codec.encode(messages.Path()), congestion_control=BLOCK
+            )
+            agent._session.put(
+                "drnav/NOT-A-ROBOT/path", codec.encode(messages.Path()), congestion_control=BLOCK
+            )
             total_bad = sum(sent_bad.values()) + 2
             assert wait_until(lambda: server.stats.dropped_decode >= total_bad, 10.0), server.stats
             # Still alive: every good message is delivered after the storm.
