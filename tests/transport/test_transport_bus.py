@@ -185,14 +185,19 @@ def test_slow_subscriber_drops_oldest_telemetry_but_never_events(tcp_port: int) 
         server.subscribe("drnav/sim-0/**", slow, queue_size=4, history=False)
         # Wait until the subscription reached the publisher's side, so nothing is lost before it.
         assert wait_until(lambda: bool(agent.publish("sim-0", messages.Path())) and bool(warm), 5.0)
-        received0 = server.stats.received
+        received = server.stats.received
         for i in range(30):
+            # One at a time, each received before the next: telemetry's publisher drops under congestion (by
+            # design), and a loaded machine must not turn that into a flaky count; the drops under test are
+            # the subscriber queue's.
             agent.publish("sim-0", messages.RobotState(x_m=0, y_m=0, yaw_rad=0, step=i))
+            received += 1
             if i % 3 == 0:
                 agent.publish(
                     "sim-0", messages.MissionEvent(mission_id="m", event=f"e{i}", status="exploring")
                 )
-        assert wait_until(lambda: server.stats.received >= received0 + 40, 10.0), server.stats
+                received += 1
+            assert wait_until(lambda n=received: server.stats.received >= n, 10.0), server.stats
         gate.set()
         assert wait_until(lambda: sum(isinstance(m, messages.MissionEvent) for m in got) == 10, 5.0)
         time.sleep(0.2)
