@@ -3,6 +3,7 @@
 drnav agent --robot ID --sim [--seed S] [--initiator sim] [--validator sim|none] [--planner fmm]
             [--perception-profile P] [--rate X] [--max-steps N] [--connect tcp/127.0.0.1:7447]
             [--listen tcp/127.0.0.1:0] [--zenoh-config FILE] [--world-priors default|shuffled]
+            [--fallback-lethal-radius M]
 
 SIGTERM or SIGINT shut it down cleanly: a running mission ends as interrupted, the liveliness token is
 dropped and the Zenoh session closed.
@@ -16,8 +17,10 @@ import math
 import signal
 import sys
 import threading
+from dataclasses import replace
 
 from agent.control.agent_node import AgentNode, AgentOptions
+from agent.control.nav_types import NavConfig
 
 log = logging.getLogger("drnav.agent")
 
@@ -54,8 +57,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--listen", action="append", default=None, metavar="ENDPOINT",
         help="Zenoh endpoint to listen on (default tcp/127.0.0.1:0, a free loopback port)",
     )  # fmt: skip
+    parser.add_argument(
+        "--fallback-lethal-radius", type=float, default=None, metavar="M",
+        help="when no path exists with the 0.22 m obstacle margin, retry with this one, e.g. 0.18 (default off)",
+    )  # fmt: skip
     parser.add_argument("--zenoh-config", help="Zenoh JSON5 config file (routers, TLS, access control)")
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+
+
+def nav_config(args: argparse.Namespace) -> NavConfig:
+    """The navigator's config from the command line; ValueError with the flag's name when a value is out of range."""
+    nav = NavConfig()
+    r = args.fallback_lethal_radius
+    if r is None:
+        return nav
+    wide = nav.costmap.lethal_radius_m
+    if not (math.isfinite(r) and 0.0 < r < wide):
+        raise ValueError(f"--fallback-lethal-radius must be between 0 and {wide} m, got {r}")
+    return replace(nav, fallback_lethal_radius_m=r)
 
 
 def _fail(msg: str) -> int:
@@ -78,6 +97,10 @@ def run(args: argparse.Namespace) -> int:
         return _fail(f"--max-steps must be at least 1, got {args.max_steps}")
     if args.seed < 0:
         return _fail(f"--seed must be non-negative, got {args.seed}")
+    try:
+        nav = nav_config(args)
+    except ValueError as e:
+        return _fail(str(e))
     from agent.perception import PROFILES, initiator_names, validator_names
     from agent.planning import PLANNERS
     from agent.policy import available_policies
@@ -119,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
         opts = AgentOptions(
             robot_id=args.robot, initiator=args.initiator, validator=args.validator,
             perception_profile=args.perception_profile, planner=args.planner, policy=args.policy,
-            rate_hz=args.rate, max_steps=args.max_steps,
+            rate_hz=args.rate, max_steps=args.max_steps, nav=nav,
         )  # fmt: skip
         node = AgentNode(bus, source, opts)
         node.start()

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from agent.bench import MethodContext
 from agent.control.bench_methods import NavMethod
+from agent.control.cli import add_arguments, nav_config
 from agent.control.nav_types import NavConfig, NavGoal, StepInfo
 from agent.control.path_follow import PathFollower, densify
 from agent.geometry import Pose2D
@@ -75,3 +81,31 @@ def test_the_bench_option_is_checked_and_reaches_the_navigator() -> None:
                 rule="single",
                 initiator="sim",
             )
+
+
+def test_drnav_agent_takes_the_option_and_refuses_a_bad_value() -> None:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    on = nav_config(parser.parse_args(["--robot", "r0", "--sim", "--fallback-lethal-radius", "0.18"]))
+    assert on.fallback_lethal_radius_m == 0.18
+    assert nav_config(parser.parse_args(["--robot", "r0", "--sim"])).fallback_lethal_radius_m is None
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "drnav_cli",
+            "agent",
+            "--sim",
+            "--robot",
+            "r0",
+            "--fallback-lethal-radius",
+            "0.3",
+        ],
+        cwd=Path(__file__).resolve().parents[2],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--fallback-lethal-radius" in r.stderr, (
+        r.stderr
+    )
