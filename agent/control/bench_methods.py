@@ -75,13 +75,8 @@ class NavMethod:
             fused_p_yes=_float_opt(o, "fused_p_yes", 0.6),
         )
         self.nav = Navigator(get_policy(self.policy_name), get_planner(self.planner_name), self.confirm)
-        if "fallback_lethal_radius_m" in o:
+        if "fallback_lethal_radius_m" in o:  # NavConfig checks the range
             r = _float_opt(o, "fallback_lethal_radius_m", 0.0)
-            if not 0.0 < r < self.nav.config.costmap.lethal_radius_m:
-                raise ValueError(
-                    f"option fallback_lethal_radius_m must be in (0, {self.nav.config.costmap.lethal_radius_m})"
-                    f" m, got {r}"
-                )
             self.nav.config = replace(self.nav.config, fallback_lethal_radius_m=r)
         self.task: EpisodeTask | None = None
 

@@ -17,7 +17,6 @@ import math
 import signal
 import sys
 import threading
-from dataclasses import replace
 
 from agent.control.agent_node import AgentNode, AgentOptions
 from agent.control.nav_types import NavConfig
@@ -67,14 +66,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def nav_config(args: argparse.Namespace) -> NavConfig:
     """The navigator's config from the command line; ValueError with the flag's name when a value is out of range."""
-    nav = NavConfig()
-    r = args.fallback_lethal_radius
-    if r is None:
-        return nav
-    wide = nav.costmap.lethal_radius_m
-    if not (math.isfinite(r) and 0.0 < r < wide):
-        raise ValueError(f"--fallback-lethal-radius must be between 0 and {wide} m, got {r}")
-    return replace(nav, fallback_lethal_radius_m=r)
+    try:
+        return NavConfig(fallback_lethal_radius_m=args.fallback_lethal_radius)
+    except ValueError as e:
+        raise ValueError(f"--fallback-lethal-radius: {e}") from None
 
 
 def _fail(msg: str) -> int:

@@ -66,6 +66,12 @@ class NavConfig:
     gap the robot fits through, or the pocket it starts in), plan once more with this lethal radius, e.g. the
     robot's own 0.18 m, before the goal counts as unreachable; the next replan tries the wider margin again.
     None (default): never (the published results were run without it)."""
+
+    def __post_init__(self) -> None:
+        r, wide = self.fallback_lethal_radius_m, self.costmap.lethal_radius_m
+        if r is not None and not 0.0 < r < wide:  # NaN fails too
+            raise ValueError(f"fallback_lethal_radius_m must be between 0 and {wide} m, got {r}")
+
     step: StepConfig = field(default_factory=StepConfig)
 
 
