@@ -12,7 +12,7 @@ import signal
 import sys
 
 from agent.bench.harness import BenchConfig, ConfigMismatch, run_bench
-from agent.bench.registry import available_methods
+from agent.bench.registry import available_methods, get_method_spec
 from agent.sim.suites import parse_suite
 
 
@@ -106,6 +106,12 @@ def run(args: argparse.Namespace) -> int:
         if not sep or not k:
             return _fail(f"--method-opt expects K=V, got {kv!r}")
         options[k] = v
+    check = get_method_spec(args.method).check
+    if check is not None:
+        try:
+            check(options)
+        except ValueError as e:
+            return _fail(f"{args.method}: {e}")
     cfg = BenchConfig(
         suite=spec.name,
         splits=splits,

@@ -11,6 +11,17 @@ from agent.sim.frame import Action, Frame
 _MOVES = (Action.MOVE_AHEAD, Action.ROTATE_LEFT, Action.ROTATE_RIGHT, Action.LOOK_UP, Action.LOOK_DOWN)
 
 
+def stop_probability(options: dict[str, str]) -> float:
+    """``random``'s one option, ``stop_p`` (default 0.01); ValueError when it is not a probability."""
+    try:
+        p = float(options.get("stop_p", "0.01"))
+    except ValueError as e:
+        raise ValueError(f"stop_p must be a number, got {options.get('stop_p')!r}") from e
+    if not 0.0 <= p <= 1.0:
+        raise ValueError(f"stop_p must be in [0, 1], got {p}")
+    return p
+
+
 class RandomMethod:
     """Uniform over the five motion actions; Stops with probability ``stop_p`` per step (``--method-opt``).
 
@@ -18,12 +29,7 @@ class RandomMethod:
     """
 
     def __init__(self, ctx: MethodContext) -> None:
-        try:
-            self.stop_p = float(ctx.options.get("stop_p", "0.01"))
-        except ValueError as e:
-            raise ValueError(f"random: stop_p must be a number, got {ctx.options.get('stop_p')!r}") from e
-        if not 0.0 <= self.stop_p <= 1.0:
-            raise ValueError(f"random: stop_p must be in [0, 1], got {self.stop_p}")
+        self.stop_p = stop_probability(ctx.options)
         self.rng = np.random.default_rng(0)
 
     def reset(self, task: EpisodeTask, frame: Frame) -> None:
@@ -38,4 +44,4 @@ class RandomMethod:
         return {}
 
 
-register_method("random", RandomMethod)
+register_method("random", RandomMethod, check=stop_probability)

@@ -105,6 +105,9 @@ class MethodSpec:
     name: str
     factory: MethodFactory
     privileged: bool
+    check: Callable[[dict[str, str]], None] | None = None
+    """Validates the options without building the method (ValueError saying what is wrong), so ``drnav bench``
+    can refuse bad ones before any episode runs; None: only the factory checks them."""
 
 
 _REGISTRY: dict[str, MethodSpec] = {}
@@ -112,14 +115,19 @@ _LOADED = False
 
 
 def register_method(
-    name: str, factory: MethodFactory | None = None, *, privileged: bool = False
+    name: str,
+    factory: MethodFactory | None = None,
+    *,
+    privileged: bool = False,
+    check: Callable[[dict[str, str]], None] | None = None,
 ) -> Callable[[MethodFactory], MethodFactory] | MethodFactory:
-    """Register ``factory`` under ``name``; usable as ``@register_method("name")`` or called directly."""
+    """Register ``factory`` under ``name``; usable as ``@register_method("name")`` or called directly.
+    ``check(options)``, if given, raises ValueError for options the factory would refuse (see MethodSpec)."""
 
     def deco(f: MethodFactory) -> MethodFactory:
         if not name or not isinstance(name, str):
             raise ValueError(f"method name must be a non-empty string, got {name!r}")
-        _REGISTRY[name] = MethodSpec(name=name, factory=f, privileged=privileged)
+        _REGISTRY[name] = MethodSpec(name=name, factory=f, privileged=privileged, check=check)
         return f
 
     if factory is not None:

@@ -23,12 +23,13 @@ from dataclasses import replace
 from typing import Any
 
 from agent.bench import EpisodeTask, MethodContext, register_method
+from agent.control.nav_types import NavConfig
 from agent.control.navigator import Navigator
 from agent.control.perceive import DoublyRightPerceiver, InitiatorOnly, Perceiver
 from agent.control.targets import ConfirmConfig, ConfirmRule
-from agent.perception import PROFILES, TargetSpec, build_doubly_right
-from agent.planning import get_planner
-from agent.policy import get_policy
+from agent.perception import PROFILES, TargetSpec, build_doubly_right, initiator_names, validator_names
+from agent.planning import PLANNERS, get_planner
+from agent.policy import available_policies, get_policy
 from agent.sim.frame import Action, Frame
 
 
@@ -46,6 +47,42 @@ def _float_opt(opts: dict[str, str], key: str, default: float) -> float:
         raise ValueError(f"option {key} must be a number, got {opts.get(key)!r}") from e
 
 
+OPTIONS = (
+    "perception_profile",
+    "initiator",
+    "validator",
+    "planner",
+    "policy",
+    "consistent_hits",
+    "min_views",
+    "fused_p_yes",
+    "fallback_lethal_radius_m",
+)
+"""Every option the navigation methods read; any other key is refused (a typo would otherwise go unnoticed)."""
+
+
+def check_options(o: dict[str, str]) -> None:
+    """ValueError naming the first option the navigation methods would refuse (nothing is built)."""
+    unknown = sorted(set(o) - set(OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown option {unknown[0]!r} (the navigation methods take {', '.join(OPTIONS)})")
+    choices = {
+        "perception_profile": list(PROFILES),
+        "initiator": initiator_names(),
+        "validator": validator_names(),
+        "planner": list(PLANNERS),
+        "policy": available_policies(),
+    }
+    for key, names in choices.items():
+        if key in o and o[key] not in names:
+            raise ValueError(f"unknown {key} {o[key]!r} (choose from {', '.join(sorted(names))})")
+    _int_opt(o, "consistent_hits", 3)
+    _int_opt(o, "min_views", 2)
+    _float_opt(o, "fused_p_yes", 0.6)
+    if "fallback_lethal_radius_m" in o:  # NavConfig checks the range
+        NavConfig(fallback_lethal_radius_m=_float_opt(o, "fallback_lethal_radius_m", 0.0))
+
+
 class NavMethod:
     """The navigator driven by the bench harness."""
 
@@ -53,9 +90,8 @@ class NavMethod:
         self, ctx: MethodContext, *, policy: str, perception: str, rule: ConfirmRule, initiator: str
     ):
         o = dict(ctx.options)
+        check_options(o)
         profile = o.get("perception_profile", "glip-like")
-        if profile not in PROFILES:
-            raise ValueError(f"unknown perception profile {profile!r} (choose from {', '.join(PROFILES)})")
         init_name = o.get("initiator", initiator)
         val_name = o.get("validator", "sim")
         self.planner_name = o.get("planner", "fmm")
@@ -75,7 +111,7 @@ class NavMethod:
             fused_p_yes=_float_opt(o, "fused_p_yes", 0.6),
         )
         self.nav = Navigator(get_policy(self.policy_name), get_planner(self.planner_name), self.confirm)
-        if "fallback_lethal_radius_m" in o:  # NavConfig checks the range
+        if "fallback_lethal_radius_m" in o:
             r = _float_opt(o, "fallback_lethal_radius_m", 0.0)
             self.nav.config = replace(self.nav.config, fallback_lethal_radius_m=r)
         self.task: EpisodeTask | None = None
@@ -125,10 +161,12 @@ def _factory(policy: str, perception: str, rule: ConfirmRule, initiator: str = "
     return make
 
 
-register_method("fbe", _factory("nearest", "initiator", "single"))
-register_method("esc", _factory("esc", "initiator", "consistent"))
-register_method("doubly-right", _factory("esc", "doubly-right", "validator"))
-register_method("doubly-right-mv", _factory("esc", "doubly-right", "multiview"))
-register_method("oracle-perception", _factory("esc", "initiator", "single", initiator="oracle"))
+register_method("fbe", _factory("nearest", "initiator", "single"), check=check_options)
+register_method("esc", _factory("esc", "initiator", "consistent"), check=check_options)
+register_method("doubly-right", _factory("esc", "doubly-right", "validator"), check=check_options)
+register_method("doubly-right-mv", _factory("esc", "doubly-right", "multiview"), check=check_options)
+register_method(
+    "oracle-perception", _factory("esc", "initiator", "single", initiator="oracle"), check=check_options
+)
 
 __all__ = ["NavMethod"]

@@ -145,6 +145,25 @@ def test_process_pool_gives_the_same_records_as_in_process(tmp_path):
         (["--suite", "robothor", "--method", "random", "--episodes", "0"], "--episodes"),
         (["--suite", "robothor", "--method", "random", "--workers", "0"], "--workers"),
         (["--suite", "robothor", "--method", "random", "--method-opt", "novalue"], "K=V"),
+        # method options are checked before any episode runs, not turned into one error record per episode
+        (
+            ["--suite", "robothor", "--method", "random", "--method-opt", "stop_p=2"],
+            "stop_p must be in [0, 1]",
+        ),
+        (["--suite", "robothor", "--method", "esc", "--method-opt", "consistent_hits=x"], "consistent_hits"),
+        (
+            ["--suite", "robothor", "--method", "doubly-right", "--method-opt", "polcy=esc"],
+            "unknown option 'polcy'",
+        ),
+        (
+            ["--suite", "robothor", "--method", "fbe", "--method-opt", "policy=bogus"],
+            "unknown policy 'bogus'",
+        ),
+        (["--suite", "robothor", "--method", "fbe", "--planner", "nope"], "unknown planner 'nope'"),
+        (
+            ["--suite", "robothor", "--method", "doubly-right", "--method-opt", "fallback_lethal_radius_m=1"],
+            "fallback_lethal_radius_m must be between 0 and 0.22 m",
+        ),
     ],
 )
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, args, message):
