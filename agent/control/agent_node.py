@@ -58,6 +58,10 @@ class AgentOptions:
     map_hz: float = 4.0
     idle_state_hz: float = 2.0
     nav: NavConfig = field(default_factory=NavConfig)
+    initiator_options: dict[str, str] = field(default_factory=dict)
+    """Settings of the initiator backend's config (``model_path`` for the hf backends), strings allowed."""
+    validator_options: dict[str, str] = field(default_factory=dict)
+    """Settings of the validator backend's config, likewise."""
 
 
 @dataclass(slots=True)
@@ -99,12 +103,21 @@ class AgentNode:
 
     @staticmethod
     def _build_perceiver(o: AgentOptions) -> Perceiver:
+        i_opts, v_opts = dict(o.initiator_options), dict(o.validator_options)
         if o.validator == "none":
             return InitiatorOnly(
-                build_doubly_right(o.initiator, "none", profile=o.perception_profile).initiator
+                build_doubly_right(
+                    o.initiator, "none", profile=o.perception_profile, initiator_options=i_opts
+                ).initiator
             )
         return DoublyRightPerceiver(
-            build_doubly_right(o.initiator, o.validator, profile=o.perception_profile)
+            build_doubly_right(
+                o.initiator,
+                o.validator,
+                profile=o.perception_profile,
+                initiator_options=i_opts,
+                validator_options=v_opts,
+            )  # fmt: skip
         )
 
     # -- lifecycle ------------------------------------------------------------------------------------------

@@ -13,7 +13,8 @@ Each is the same navigator with a different frontier policy, perception and conf
 Options (``MethodContext.options``): ``perception_profile`` (default ``glip-like``), ``initiator`` (default
 ``sim``; ``oracle`` for oracle-perception), ``validator`` (default ``sim``), ``planner`` (default ``fmm``),
 and ``--method-opt`` keys ``policy`` (esc|nearest), ``consistent_hits``, ``min_views``, ``fused_p_yes``,
-``fallback_lethal_radius_m`` (``NavConfig.fallback_lethal_radius_m``; off by default).
+``fallback_lethal_radius_m`` (``NavConfig.fallback_lethal_radius_m``; off by default), and ``initiator.KEY`` /
+``validator.KEY`` for the perception backend's config (``initiator.model_path=DIR`` for the hf backends).
 """
 
 from __future__ import annotations
@@ -27,7 +28,14 @@ from agent.control.nav_types import NavConfig
 from agent.control.navigator import Navigator
 from agent.control.perceive import DoublyRightPerceiver, InitiatorOnly, Perceiver
 from agent.control.targets import ConfirmConfig, ConfirmRule
-from agent.perception import PROFILES, TargetSpec, build_doubly_right, initiator_names, validator_names
+from agent.perception import (
+    PROFILES,
+    TargetSpec,
+    build_doubly_right,
+    check_backend_config,
+    initiator_names,
+    validator_names,
+)
 from agent.planning import PLANNERS, get_planner
 from agent.policy import available_policies, get_policy
 from agent.sim.frame import Action, Frame
@@ -61,11 +69,29 @@ OPTIONS = (
 """Every option the navigation methods read; any other key is refused (a typo would otherwise go unnoticed)."""
 
 
-def check_options(o: dict[str, str]) -> None:
-    """ValueError naming the first option the navigation methods would refuse (nothing is built)."""
-    unknown = sorted(set(o) - set(OPTIONS))
+BACKEND_PREFIXES = ("initiator.", "validator.")
+"""``initiator.K=V`` / ``validator.K=V`` go to that perception backend's config, e.g.
+``initiator.model_path=models/grounding-dino-tiny``; the backend checks them when it is built."""
+
+
+def backend_options(o: dict[str, str], prefix: str) -> dict[str, str]:
+    """The options under ``prefix`` (``"initiator."`` or ``"validator."``), prefix removed."""
+    return {k[len(prefix) :]: v for k, v in o.items() if k.startswith(prefix)}
+
+
+def check_options(o: dict[str, str], initiator: str = "sim", perception: str = "doubly-right") -> None:
+    """ValueError naming the first option a navigation method would refuse; nothing is built or loaded (the
+    backends' settings are checked against their configs; a model directory is checked when it loads).
+    ``initiator`` and ``perception`` are the method's defaults (see ``_factory``)."""
+    unknown = sorted(k for k in o if k not in OPTIONS and not k.startswith(BACKEND_PREFIXES))
     if unknown:
-        raise ValueError(f"unknown option {unknown[0]!r} (the navigation methods take {', '.join(OPTIONS)})")
+        raise ValueError(
+            f"unknown option {unknown[0]!r} (the navigation methods take {', '.join(OPTIONS)}, "
+            "and initiator.KEY or validator.KEY for the perception backends)"
+        )
+    for k in o:
+        if k.startswith(BACKEND_PREFIXES) and k.endswith("."):
+            raise ValueError(f"option {k!r} names no backend setting (e.g. initiator.model_path=DIR)")
     choices = {
         "perception_profile": list(PROFILES),
         "initiator": initiator_names(),
@@ -81,6 +107,14 @@ def check_options(o: dict[str, str]) -> None:
     _float_opt(o, "fused_p_yes", 0.6)
     if "fallback_lethal_radius_m" in o:  # NavConfig checks the range
         NavConfig(fallback_lethal_radius_m=_float_opt(o, "fallback_lethal_radius_m", 0.0))
+    check_backend_config("initiator", o.get("initiator", initiator), backend_options(o, "initiator."))
+    v_opts = backend_options(o, "validator.")
+    if perception == "doubly-right":
+        check_backend_config("validator", o.get("validator", "sim"), v_opts)
+    elif v_opts:
+        raise ValueError(
+            f"validator options {', '.join(sorted(v_opts))} given, but this method has no validator"
+        )
 
 
 class NavMethod:
@@ -90,19 +124,30 @@ class NavMethod:
         self, ctx: MethodContext, *, policy: str, perception: str, rule: ConfirmRule, initiator: str
     ):
         o = dict(ctx.options)
-        check_options(o)
+        check_options(o, initiator, perception)
         profile = o.get("perception_profile", "glip-like")
         init_name = o.get("initiator", initiator)
         val_name = o.get("validator", "sim")
         self.planner_name = o.get("planner", "fmm")
         self.policy_name = o.get("policy", policy)
         self.perceiver: Perceiver
+        i_opts = backend_options(o, "initiator.")
         if perception == "doubly-right":
+            v_opts = backend_options(o, "validator.")
             self.perceiver = DoublyRightPerceiver(
-                build_doubly_right(init_name, val_name, profile=profile, seed=ctx.seed)
+                build_doubly_right(
+                    init_name,
+                    val_name,
+                    profile=profile,
+                    seed=ctx.seed,
+                    initiator_options=i_opts,
+                    validator_options=v_opts,
+                )  # fmt: skip
             )
         else:
-            dr = build_doubly_right(init_name, "none", profile=profile, seed=ctx.seed)
+            dr = build_doubly_right(
+                init_name, "none", profile=profile, seed=ctx.seed, initiator_options=i_opts
+            )
             self.perceiver = InitiatorOnly(dr.initiator)
         self.confirm = ConfirmConfig(
             rule=rule,
@@ -154,19 +199,20 @@ class NavMethod:
         }
 
 
-def _factory(policy: str, perception: str, rule: ConfirmRule, initiator: str = "sim"):  # type: ignore[no-untyped-def]
+def _register(name: str, policy: str, perception: str, rule: ConfirmRule, initiator: str = "sim") -> None:
     def make(ctx: MethodContext) -> NavMethod:
         return NavMethod(ctx, policy=policy, perception=perception, rule=rule, initiator=initiator)
 
-    return make
+    def check(options: dict[str, str]) -> None:
+        check_options(options, initiator, perception)
+
+    register_method(name, make, check=check)
 
 
-register_method("fbe", _factory("nearest", "initiator", "single"), check=check_options)
-register_method("esc", _factory("esc", "initiator", "consistent"), check=check_options)
-register_method("doubly-right", _factory("esc", "doubly-right", "validator"), check=check_options)
-register_method("doubly-right-mv", _factory("esc", "doubly-right", "multiview"), check=check_options)
-register_method(
-    "oracle-perception", _factory("esc", "initiator", "single", initiator="oracle"), check=check_options
-)
+_register("fbe", "nearest", "initiator", "single")
+_register("esc", "esc", "initiator", "consistent")
+_register("doubly-right", "esc", "doubly-right", "validator")
+_register("doubly-right-mv", "esc", "doubly-right", "multiview")
+_register("oracle-perception", "esc", "initiator", "single", initiator="oracle")
 
 __all__ = ["NavMethod"]

@@ -3,7 +3,7 @@
 drnav agent --robot ID --sim [--seed S] [--initiator sim] [--validator sim|none] [--planner fmm]
             [--perception-profile P] [--rate X] [--max-steps N] [--connect tcp/127.0.0.1:7447]
             [--listen tcp/127.0.0.1:0] [--zenoh-config FILE] [--world-priors default|shuffled]
-            [--fallback-lethal-radius M]
+            [--initiator-opt K=V] [--validator-opt K=V] [--fallback-lethal-radius M]
 
 SIGTERM or SIGINT shut it down cleanly: a running mission ends as interrupted, the liveliness token is
 dropped and the Zenoh session closed.
@@ -57,11 +57,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="Zenoh endpoint to listen on (default tcp/127.0.0.1:0, a free loopback port)",
     )  # fmt: skip
     parser.add_argument(
+        "--initiator-opt", action="append", default=[], metavar="K=V",
+        help="initiator backend setting, e.g. model_path=models/grounding-dino-tiny (repeatable)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--validator-opt", action="append", default=[], metavar="K=V",
+        help="validator backend setting, e.g. model_path=models/instructblip-flan-t5-xl (repeatable)",
+    )  # fmt: skip
+    parser.add_argument(
         "--fallback-lethal-radius", type=float, default=None, metavar="M",
         help="when no path exists with the 0.22 m obstacle margin, retry with this one, e.g. 0.18 (default off)",
     )  # fmt: skip
     parser.add_argument("--zenoh-config", help="Zenoh JSON5 config file (routers, TLS, access control)")
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+
+
+BACKEND_FLAGS = ("--initiator-opt", "--validator-opt")
+
+
+def key_values(flag: str, items: list[str]) -> dict[str, str]:
+    """``["K=V", ...]`` as a dict; ValueError naming ``flag`` for an item without ``=`` or key."""
+    out = {}
+    for kv in items:
+        k, sep, v = kv.partition("=")
+        if not sep or not k:
+            raise ValueError(f"{flag} expects K=V, got {kv!r}")
+        out[k] = v
+    return out
 
 
 def nav_config(args: argparse.Namespace) -> NavConfig:
@@ -94,9 +116,12 @@ def run(args: argparse.Namespace) -> int:
         return _fail(f"--seed must be non-negative, got {args.seed}")
     try:
         nav = nav_config(args)
+        backend = {
+            flag: key_values(flag, getattr(args, flag[2:].replace("-", "_"))) for flag in BACKEND_FLAGS
+        }
     except ValueError as e:
         return _fail(str(e))
-    from agent.perception import PROFILES, initiator_names, validator_names
+    from agent.perception import PROFILES, BackendLoadError, initiator_names, validator_names
     from agent.planning import PLANNERS
     from agent.policy import available_policies
 
@@ -138,8 +163,12 @@ def run(args: argparse.Namespace) -> int:
             robot_id=args.robot, initiator=args.initiator, validator=args.validator,
             perception_profile=args.perception_profile, planner=args.planner, policy=args.policy,
             rate_hz=args.rate, max_steps=args.max_steps, nav=nav,
+            initiator_options=backend["--initiator-opt"], validator_options=backend["--validator-opt"],
         )  # fmt: skip
-        node = AgentNode(bus, source, opts)
+        try:
+            node = AgentNode(bus, source, opts)
+        except (BackendLoadError, ValueError) as e:  # a missing model directory, an unknown backend setting
+            return _fail(f"perception backend: {e}")
         node.start()
         print(f"drnav agent {args.robot}: up (apartment {args.seed}); Ctrl-C to stop", flush=True)
         while not stop.wait(0.2):

@@ -11,6 +11,7 @@ from agent.perception.imaging import encode_jpeg
 from agent.perception.registry import (
     BackendLoadError,
     build_config,
+    check_backend_config,
     get_initiator,
     get_validator,
     initiator_names,
@@ -50,6 +51,7 @@ __all__ = [
     "Verdict",
     "VerdictKind",
     "build_config",
+    "check_backend_config",
     "build_doubly_right",
     "category_phrase",
     "encode_jpeg",

@@ -104,6 +104,13 @@ def build_config(config_cls: type, config: dict[str, Any]) -> Any:
     return config_cls(**{k: _coerce(v, hints[k], k) for k, v in config.items()})
 
 
+def check_backend_config(kind: str, name: str, config: dict[str, Any]) -> None:
+    """ValueError for an unknown backend or a setting its config refuses (``kind``: initiator or validator);
+    nothing is loaded (the backend's module is imported to read its config)."""
+    table = {"initiator": _INITIATORS, "validator": _VALIDATORS}[kind]
+    build_config(_resolve(table, kind, name).Config, config)
+
+
 def get_initiator(name: str, **config: Any) -> Initiator:
     """Build the initiator registered as ``name`` (``sim``, ``oracle``, ``grounding-dino``, ``owlv2``)."""
     cls = _resolve(_INITIATORS, "initiator", name)

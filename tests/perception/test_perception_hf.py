@@ -224,3 +224,38 @@ def test_bad_model_paths_give_one_clear_error(models, tmp_path) -> None:
             get_validator("blip2", model_path=str(models["blip2"]), device="cuda")
     with pytest.raises(BackendLoadError, match="unknown dtype"):
         get_validator("blip2", model_path=str(models["blip2"]), dtype="float12")
+
+
+def test_the_bench_methods_and_drnav_agent_pass_model_directories_to_the_hf_backends(models) -> None:
+    """``--method-opt initiator.model_path=DIR`` (bench) and ``--initiator-opt model_path=DIR`` (agent) reach
+    the backends' configs: the hf models load and answer; a setting the backend lacks is refused up front."""
+    from agent.bench import MethodContext, get_method_spec
+    from agent.control.agent_node import AgentNode, AgentOptions
+
+    opts = {
+        "initiator": "grounding-dino",
+        "initiator.model_path": str(models["grounding-dino"]),
+        "initiator.device": "cpu",
+        "validator": "instructblip",
+        "validator.model_path": str(models["instructblip-t5"]),
+        "validator.device": "cpu",
+    }
+    spec = get_method_spec("doubly-right")
+    spec.check(opts)
+    method = spec.factory(MethodContext(seed=0, options=opts))
+    dr = method.perceiver.dr
+    assert (dr.initiator.name, dr.validator.name) == ("grounding-dino", "instructblip")
+    with pytest.raises(ValueError, match="unknown option.*bogus"):
+        spec.check({**opts, "initiator.bogus": "1"})
+    with pytest.raises(ValueError, match="has no validator"):
+        get_method_spec("esc").check({"validator.model_path": "x"})
+
+    agent_opts = AgentOptions(
+        robot_id="r0",
+        initiator="owlv2",
+        validator="blip2",
+        initiator_options={"model_path": str(models["owlv2"]), "device": "cpu"},
+        validator_options={"model_path": str(models["blip2"]), "device": "cpu"},
+    )
+    perceiver = AgentNode._build_perceiver(agent_opts)
+    assert (perceiver.dr.initiator.name, perceiver.dr.validator.name) == ("owlv2", "blip2")
