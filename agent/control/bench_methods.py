@@ -71,7 +71,7 @@ OPTIONS = (
 
 BACKEND_PREFIXES = ("initiator.", "validator.")
 """``initiator.K=V`` / ``validator.K=V`` go to that perception backend's config, e.g.
-``initiator.model_path=models/grounding-dino-tiny``; the backend checks them when it is built."""
+``initiator.model_path=models/grounding-dino-tiny``, checked against that config by :func:`check_options`."""
 
 
 def backend_options(o: dict[str, str], prefix: str) -> dict[str, str]:
@@ -82,7 +82,7 @@ def backend_options(o: dict[str, str], prefix: str) -> dict[str, str]:
 def check_options(o: dict[str, str], initiator: str = "sim", perception: str = "doubly-right") -> None:
     """ValueError naming the first option a navigation method would refuse; nothing is built or loaded (the
     backends' settings are checked against their configs; a model directory is checked when it loads).
-    ``initiator`` and ``perception`` are the method's defaults (see ``_factory``)."""
+    ``initiator`` and ``perception`` are the method's defaults (see ``_register``)."""
     unknown = sorted(k for k in o if k not in OPTIONS and not k.startswith(BACKEND_PREFIXES))
     if unknown:
         raise ValueError(
