@@ -25,9 +25,11 @@ stream_a() {
   bash bench/results/run_control.sh
   robothor_round 150
   robothor_round 200
-  # an option off by default, measured against the main doubly-right run on the same episodes
-  stage $B --suite robothor --method doubly-right --method-opt fallback_lethal_radius_m=0.18 --episodes 200 \
-    --out $R/option-fallback/doubly-right
+  # an option off by default, measured against the main runs on the same episodes
+  for m in doubly-right oracle-perception; do
+    stage $B --suite robothor --method $m --method-opt fallback_lethal_radius_m=0.18 --episodes 200 \
+      --out $R/option-fallback/$m
+  done
 }
 stream_b() {
   for n in 25 50 75 100; do pasture "uncommon appearance appearance-distract spatial spatial-distract" $n; done

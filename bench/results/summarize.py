@@ -194,44 +194,47 @@ for w in ["default", "shuffled"]:
             row = subset(f"control-{w}/esc-{pol}", s["episodes"])
             print(f"| {w} | {pol} | {row} |")
 
-print("\n### Option: the navigator's narrow-margin fallback (`doubly-right`, RoboTHOR-style)\n")
-fb = load("option-fallback/doubly-right")
-if not fb:
+print(
+    "\n### Option: the navigator's narrow-margin fallback (RoboTHOR-style, the same episodes as the main runs)\n"
+)
+FB_METHODS = [m for m in METHODS if load(f"option-fallback/{m}")]
+if not FB_METHODS:
     print("Not run yet in this snapshot (the last stage of `run_all.sh a`).")
 else:
-    n_fb = fb["episodes"]
     print(
-        "| configuration | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---:|---|---|---:|"
+        "| method | fallback | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
     )
-    for label, p in [
-        ("default (no fallback)", "robothor/doubly-right"),
-        ("fallback 0.18 m", "option-fallback/doubly-right"),
-    ]:
-        row = subset(p, n_fb)
-        if row:
-            print(f"| {label} | {row} |")
+    for m in FB_METHODS:
+        n_fb = load(f"option-fallback/{m}")["episodes"]
+        for label, p in [("off (main run)", f"robothor/{m}"), ("0.18 m", f"option-fallback/{m}")]:
+            row = subset(p, n_fb)
+            if row:
+                print(f"| `{m}` | {label} | {row} |")
 
-    def by_index(path):
+    def by_index(path, n):
         f = R / path / "episodes.jsonl"
         recs = [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
-        return {r["index"]: r for r in recs if r.get("status") == "ok" and r["index"] < n_fb}
-
-    base, opt = by_index("robothor/doubly-right"), by_index("option-fallback/doubly-right")
-    both = sorted(set(base) & set(opt))
-    gained = sum(opt[i]["success"] and not base[i]["success"] for i in both)
-    lost = sum(base[i]["success"] and not opt[i]["success"] for i in both)
-    changed = sum(
-        opt[i]["steps"] != base[i]["steps"] or opt[i]["success"] != base[i]["success"] for i in both
-    )
+        return {r["index"]: r for r in recs if r.get("status") == "ok" and r["index"] < n}
 
     def no_frontier(recs):
         return sum(r["info"].get("nav_reason") == "no reachable frontier left" for r in recs)
 
-    used = sum(opt[i]["info"].get("fallback_plans", 0) > 0 for i in both)
-    bumps = [sum(d[i]["collisions"] for i in both) for d in (base, opt)]
-    print(
-        f"\nSame {len(both)} episodes: {changed} ran differently, {used} used a fallback plan at least once; "
-        f'{gained} turned into successes and {lost} into failures. Ended with "no reachable frontier left": '
-        f"{no_frontier([base[i] for i in both])} without the fallback, {no_frontier([opt[i] for i in both])} with it. "
-        f"Blocked moves (collisions) in all: {bumps[0]} without, {bumps[1]} with."
-    )
+    print()
+    for m in FB_METHODS:
+        n_fb = load(f"option-fallback/{m}")["episodes"]
+        base, opt = by_index(f"robothor/{m}", n_fb), by_index(f"option-fallback/{m}", n_fb)
+        both = sorted(set(base) & set(opt))
+        gained = sum(opt[i]["success"] and not base[i]["success"] for i in both)
+        lost = sum(base[i]["success"] and not opt[i]["success"] for i in both)
+        changed = sum(
+            opt[i]["steps"] != base[i]["steps"] or opt[i]["success"] != base[i]["success"] for i in both
+        )
+        used = sum(opt[i]["info"].get("fallback_plans", 0) > 0 for i in both)
+        bumps = [sum(d[i]["collisions"] for i in both) for d in (base, opt)]
+        print(
+            f"- `{m}`, the same {len(both)} episodes: {changed} ran differently, {used} used a fallback plan at "
+            f'least once; {gained} turned into successes and {lost} into failures. Ended with "no reachable '
+            f'frontier left": {no_frontier([base[i] for i in both])} without the fallback, '
+            f"{no_frontier([opt[i] for i in both])} with it. Blocked moves (collisions) in all: {bumps[0]} "
+            f"without, {bumps[1]} with."
+        )
