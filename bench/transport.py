@@ -3,6 +3,7 @@
     .venv/bin/python bench/transport.py [--quick] [--json out.json]
     .venv/bin/python bench/transport.py --sweep      # map stream bytes against the keyframe interval
     .venv/bin/python bench/transport.py --micro      # the bus's Python per message, no peer
+    .venv/bin/python bench/transport.py --pin        # each process on its own CPU (Linux)
 
 Measures
 - RobotState round trip (publish -> peer's subscription -> peer re-publishes -> our subscription), and the same
@@ -58,7 +59,18 @@ def free_port() -> int:
 # ---------------------------------------------------------------- the peer process
 
 
-def child(port: int) -> int:
+def pin_cpus() -> tuple[int, int]:
+    """Two CPUs this process may run on: ours and the peer's (``--pin``); SystemExit(2) if there are not two."""
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    if len(cpus) < 2:
+        print(f"--pin needs two CPUs this process may use, found {len(cpus)}", file=sys.stderr)
+        raise SystemExit(2)
+    return cpus[0], cpus[1]
+
+
+def child(port: int, cpu: int | None) -> int:
+    if cpu is not None:  # before the session opens, so Zenoh's threads inherit it
+        os.sched_setaffinity(0, {cpu})
     with Bus(BusConfig.agent(port)) as bus:
         raw = bus._session  # the raw baseline shares the same Zenoh session (and link)
         dec = MapStreamDecoder()
@@ -353,6 +365,12 @@ def bench_exploration(
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--child-cpu", type=int, help=argparse.SUPPRESS)
+    ap.add_argument(
+        "--pin",
+        action="store_true",
+        help="run this process and the peer each on its own CPU (fewer migrations: lower, steadier latency)",
+    )
     ap.add_argument("--quick", action="store_true", help="fewer repetitions (a few seconds)")
     ap.add_argument("--json", type=Path, help="also write the JSON results here")
     ap.add_argument(
@@ -365,7 +383,7 @@ def main() -> int:
     )
     args = ap.parse_args()
     if args.child is not None:
-        return child(args.child)
+        return child(args.child, args.child_cpu)
     if args.sweep:
         return sweep(150 if args.quick else 600)
     if args.micro:
@@ -376,10 +394,16 @@ def main() -> int:
         print("\n" + json.dumps(m))
         return 0
     n_state, n_req, reps, steps = (300, 100, 3, 150) if args.quick else (2000, 500, 15, 600)
-    port = free_port()
+    cmd = [sys.executable, __file__, "--child", str(port := free_port())]
+    pinned = ""
+    if args.pin:
+        ours, peer = pin_cpus()
+        os.sched_setaffinity(0, {ours})
+        cmd += ["--child-cpu", str(peer)]
+        pinned = f", pinned to CPUs {ours} and {peer}"
     with Bus(BusConfig.server(port)) as bus:
         proc = subprocess.Popen(
-            [sys.executable, __file__, "--child", str(port)],
+            cmd,
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
@@ -389,7 +413,7 @@ def main() -> int:
             echo = Echo(bus)
             time.sleep(0.5)
             results = {
-                "machine": f"{os.cpu_count()}-core shared CPU, no GPU; loopback, two processes",
+                "machine": f"{os.cpu_count()}-core shared CPU, no GPU; loopback, two processes{pinned}",
                 "state": bench_state(bus, echo, n_state),
                 "request": bench_request(bus, n_req),
                 "map": [bench_map(bus, echo, 480, reps), bench_map(bus, echo, 2000, max(3, reps // 2))],
