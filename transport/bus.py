@@ -7,7 +7,8 @@
   inline on the Zenoh thread while nothing is queued: ``transport.delivery.Worker``). MissionEvents are never dropped from
   the queue; subscriptions that can match events use Zenoh's advanced subscriber (history from the
   publishers' caches for late joiners and restarted servers, miss detection with recovery). With history, a
-  subscriber also gets each robot's latest state, answered by the publishing bus.
+  subscriber also gets each robot's latest state, answered by the publishing bus as soon as that bus becomes
+  reachable (``transport.latest``).
 - ``serve`` / ``request``: query/reply with typed errors (``transport.errors``).
 - ``declare_alive`` / ``watch_alive``: liveliness tokens on ``drnav/<robot_id>/alive``.
 - ``snapshot(robot_id)``: the latest state, map keyframe, frontiers and path this bus published for a robot;
@@ -32,6 +33,7 @@ from transport import codec, keys, messages
 from transport.config import BusConfig, short_error
 from transport.delivery import BusHandle, Worker, in_inline_delivery
 from transport.errors import BusClosedError, BusOpenError
+from transport.latest import LatestFetcher, LatestSource
 from transport.liveliness import AliveCallback, LivelinessMixin
 from transport.messages import WireMessage
 from transport.qos import CONGESTION, PRIORITY, QOS, latest_selectors
@@ -63,7 +65,7 @@ class Bus(QueryMixin, LivelinessMixin):
         self._lock = threading.RLock()
         self._closing = False
         self._publishers: dict[str, Any] = {}
-        self._latest_qbls: dict[str, Any] = {}
+        self._latest_qbls: dict[str, LatestSource] = {}
         self._last_frame: dict[str, bytes] = {}
         self._routes: dict[tuple[str, type[WireMessage]], Route] = {}
         self._topics: dict[str, Topic | str] = {}
@@ -178,20 +180,11 @@ class Bus(QueryMixin, LivelinessMixin):
         else:
             pub = self._session.declare_publisher(key, **common)
         if qos.history == "latest":
-            self._latest_qbls[key] = self._session.declare_queryable(key, self._latest_responder(key))
+            self._latest_qbls[key] = LatestSource(
+                self._session, key, functools.partial(self._last_frame.get, key)
+            )
         self._publishers[key] = pub
         return pub
-
-    def _latest_responder(self, key: str) -> Callable[[zenoh.Query], None]:
-        ke = zenoh.KeyExpr(key)
-
-        def on_query(query: zenoh.Query) -> None:
-            with query:
-                data = self._last_frame.get(key)
-                if data is not None and not self._closing:
-                    query.reply(ke, data)
-
-        return on_query
 
     def _route(self, robot_id: str, cls: type[WireMessage]) -> Route:
         """Validate once per (robot, message type) and keep what publishing there needs."""
@@ -316,17 +309,16 @@ class Bus(QueryMixin, LivelinessMixin):
             handle._undeclare += [miss, sub]
         else:
             handle._undeclare.append(self._session.declare_subscriber(key_expr, on_sample))
-        if history:
-            for selector in latest_selectors(key_expr):
-
-                def on_reply(reply: zenoh.Reply) -> None:
-                    if worker.closing or reply.ok is None:
-                        return
-                    key = str(reply.ok.key_expr)
-                    if key not in live_keys:  # a live sample is newer than the stored one
-                        self._accept(worker, key, reply.ok.payload)
-
-                self._session.get(selector, on_reply, timeout=self.config.request_timeout_s)
+        if history and (selectors := latest_selectors(key_expr)):
+            fetcher = LatestFetcher(
+                self._session,
+                key_expr,
+                selectors,
+                functools.partial(self._accept, worker),
+                live_keys,
+                self.config.request_timeout_s,
+            )
+            handle._undeclare.insert(0, fetcher)
         return self._add(handle)
 
     def _accept(self, worker: Worker, key: str, payload: zenoh.ZBytes) -> None:

@@ -326,3 +326,33 @@ def test_a_restarted_server_process_gets_the_events_it_missed(tcp_port: int) -> 
             assert again == [f"e{i}" for i in range(8)]
     finally:
         agent.close()
+
+
+def test_a_server_that_subscribes_before_agents_reach_it_still_gets_their_last_state(tcp_port: int) -> None:
+    # Two agents publish while no server runs; the server then subscribes at once, before the agents'
+    # connection retries (1 s or more) reach it. A single query at subscribe time would find no one.
+    agents = [Bus(BusConfig.agent(tcp_port)) for _ in range(2)]
+    server = None
+    try:
+        for i, agent in enumerate(agents):
+            for k in range(3):
+                agent.publish(
+                    f"sim-{i}", messages.RobotState(x_m=float(k), y_m=float(i), yaw_rad=0.0, step=k)
+                )
+        server = Bus(BusConfig.server(tcp_port))
+        got: list[tuple[str, messages.RobotState]] = []
+        server.subscribe("drnav/*/state", lambda rid, m: got.append((rid, m)))
+        assert wait_until(lambda: len(got) >= 2, 15.0), f"last states received: {got}"
+        time.sleep(0.3)  # nothing more should come: one stored state per robot, not one per query
+        by_robot = {rid: m for rid, m in got}
+        assert sorted(by_robot) == ["sim-0", "sim-1"] and len(got) == 2
+        for i in range(2):
+            assert by_robot[f"sim-{i}"].step == 2 and by_robot[f"sim-{i}"].y_m == float(i)
+        # Live samples continue after the stored one.
+        agents[0].publish("sim-0", messages.RobotState(x_m=9.0, y_m=0.0, yaw_rad=0.0, step=3))
+        assert wait_until(lambda: got[-1][1].step == 3, 5.0)
+    finally:
+        for agent in agents:
+            agent.close()
+        if server is not None:
+            server.close()
