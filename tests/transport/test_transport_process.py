@@ -65,7 +65,9 @@ def test_every_message_round_trips_across_processes(tcp_port: int) -> None:
     with Bus(BusConfig.server(tcp_port)) as server:
         server.subscribe("drnav/sim-0/**", lambda rid, m: got.append(m), queue_size=1024, history=False)
         with peer(tcp_port) as (_proc, lines):
-            # Peer -> us: published telemetry (triggered by a request, so both sides are connected).
+            # Peer -> us: published telemetry (triggered by a request, so both sides are connected). The peer
+            # says ready once it has declared its queryables; their declarations reach us a moment later.
+            wait_matched(server, "drnav/sim-0/goal", "queryable", timeout_s=15.0)
             reply = server.request(
                 "sim-0", "goal", messages.MissionRequest(mission_id="m-0", target="publish-all")
             )
