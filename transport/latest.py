@@ -57,7 +57,7 @@ class LatestSource:
 
 
 class _Key:
-    """One publisher key the fetcher follows: its querier, the querier's matching listener, what was asked."""
+    """One publisher key the fetcher follows: its querier and the querier's matching listener."""
 
     def __init__(self, querier: Any, listener: Any) -> None:
         self.querier = querier
