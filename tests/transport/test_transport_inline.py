@@ -27,7 +27,16 @@ def test_fast_callback_goes_inline_in_order(tcp_port: int) -> None:
         for i in range(1, 101):
             agent.publish("sim-0", _state(i))
             time.sleep(0.001)
-        assert wait_until(lambda: got and got[-1][0] == 100, 5.0)
+        # State is a drop topic: on a starved machine Zenoh may drop the last puts at congestion. Go on
+        # publishing, slower, until one from 100 on arrives; order and uniqueness are what is checked.
+        step = 100
+        deadline = time.monotonic() + 10.0
+        while not (got and got[-1][0] >= 100) and time.monotonic() < deadline:
+            step += 1
+            agent.publish("sim-0", _state(step))
+            wait_until(lambda: bool(got) and got[-1][0] >= 100, 0.05)
+        assert got and got[-1][0] >= 100, got[-5:]
+        assert len(got) - n0 >= 50, f"only {len(got) - n0} of the burst's 100 states arrived"
     steps = [s for s, _ in got[n0:]]
     assert steps == sorted(steps) and len(set(steps)) == len(steps)
     assert any(not name.startswith("drnav-sub") for _, name in got), "never delivered inline"
@@ -90,15 +99,22 @@ def test_slow_callback_is_moved_back_to_the_thread() -> None:
 
     w = Worker("drnav-sub:test", 8, handle, lambda item: None)
     try:
-        for i in range(Worker.PROBATION + 5):
+        # Push until a delivery runs inline. On a starved machine a delivery can take longer than
+        # INLINE_MAX_S by preemption alone, which restarts probation, so the count is bounded, not exact.
+        me = threading.current_thread().name
+        for i in range(500):
             w.push(i, droppable=True)
             assert wait_until(lambda n=i + 1: len(names) == n, 2.0)
-        assert names[-1] == threading.current_thread().name  # went inline
+            if names[-1] == me:
+                break
+        assert names[-1] == me, "never went inline"  # went inline
+        assert names[: Worker.PROBATION] == ["drnav-sub:test"] * Worker.PROBATION  # not before probation
+        n = len(names)
         delay[0] = 2 * Worker.INLINE_MAX_S
         w.push(99, droppable=True)  # inline, but slow
         delay[0] = 0.0
         w.push(100, droppable=True)
-        assert wait_until(lambda: len(names) == Worker.PROBATION + 7, 2.0)
+        assert wait_until(lambda: len(names) == n + 2, 2.0)
         assert names[-1] == "drnav-sub:test"  # back on the worker thread
     finally:
         w.stop(1.0)
