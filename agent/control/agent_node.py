@@ -139,6 +139,13 @@ class AgentNode:
         self._wake.set()
         if self._thread.is_alive():
             self._thread.join(timeout_s)
+            if self._thread.is_alive():
+                log.warning("control thread still in a step after %.1f s; closing without it", timeout_s)
+        with self._lock:
+            pending, self._pending = self._pending, None
+        if pending is not None:  # accepted, but stopped before the control thread took it: end it too
+            self._event(pending, "interrupted", "interrupted", "agent shut down before the mission started",
+                        {"steps": 0, "plans": 0})  # fmt: skip
         for h in reversed(self._handles):
             h.close()
         self._handles = []
