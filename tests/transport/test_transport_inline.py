@@ -44,10 +44,14 @@ def test_fast_callback_goes_inline_in_order(tcp_port: int) -> None:
 
 def test_request_from_a_callback_that_went_inline_does_not_deadlock(tcp_port: int) -> None:
     replies: list[float] = []
+    asked: list[int] = []
 
     def on_state(rid: str, msg: messages.WireMessage) -> None:
         assert isinstance(msg, messages.RobotState)
-        if msg.step == 60:  # well after probation: this callback runs inline on a Zenoh thread by now
+        # Well after probation this callback runs inline on a Zenoh thread. ">=", once: state is a drop topic,
+        # and on a starved machine Zenoh may drop step 60 itself at congestion.
+        if msg.step >= 60 and not asked:
+            asked.append(msg.step)
             t0 = time.monotonic()
             rep = server.request("sim-0", "estop", messages.EStopRequest(engage=True), timeout_s=2.0)
             assert rep.estop
