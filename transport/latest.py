@@ -9,7 +9,12 @@ querier and asks it once the querier matches a queryable. Why not one ``get`` wh
 the other peers by gossip after its session opens, and each publisher's declarations reach it only once its
 link to that publisher is up. A single early ``get`` finds no queryable and returns nothing at once (on a loaded
 2-core machine this lost the state of 13 late joiners in 40). Token and queryable declarations can also arrive
-in either order, hence the querier's matching listener rather than a ``get`` on the token alone.
+in either order, hence the wait for the querier to match rather than a ``get`` on the token alone.
+
+The fetcher gives Zenoh no Python callback: it polls channel handlers on its own thread, which ``undeclare``
+joins. Python callbacks that Zenoh fires while a process exits (token withdrawals, matching changes, a query
+ending) can run after the interpreter started finalising, and then abort the process ("FATAL: exception not
+rethrown", 2 exits in 60 under load with callbacks here).
 """
 
 from __future__ import annotations
@@ -20,8 +25,6 @@ from collections.abc import Callable
 from typing import Any
 
 import zenoh
-
-from transport.delivery import Worker
 
 log = logging.getLogger("transport.bus")
 
@@ -50,34 +53,23 @@ class LatestSource:
     def undeclare(self) -> None:
         self._closing = True
         for entity in (self._token, self._qbl):
-            try:
-                entity.undeclare()
-            except Exception as e:  # already undeclared, or the session closed first
-                log.debug("undeclare of latest source %s failed: %s", self.key, e)
-
-
-class _Key:
-    """One publisher key the fetcher follows: its querier and the querier's matching listener."""
-
-    def __init__(self, querier: Any, listener: Any) -> None:
-        self.querier = querier
-        self.listener = listener
-
-    def undeclare(self) -> None:
-        for entity in (self.listener, self.querier):
-            try:
-                entity.undeclare()
-            except Exception as e:
-                log.debug("undeclare of latest querier failed: %s", e)
+            _undeclare(entity, f"latest source {self.key}")
 
 
 class LatestFetcher:
     """Fetch the latest value of every key matching ``selectors`` whose publisher holds a token, once each.
 
     ``live_keys`` is the subscription's set of keys that already delivered a live sample: a stored value is
-    older than any live one, so it is not delivered for those keys. Declarations and queries run on the
-    fetcher's own thread, never on a Zenoh callback thread.
+    older than any live one, so it is not delivered for those keys. ``accept`` runs on the fetcher's thread.
     """
+
+    POLL_S = 0.05
+    """Check period while a followed key waits for its queryable or for its first frame, seconds."""
+    IDLE_S = 0.2
+    """Check period for new tokens otherwise, seconds (a late joiner's state comes at most this much later)."""
+    MAX_EMPTY = 40
+    """Matched queries that came back empty before a key is given up (its publisher has not published yet:
+    its first sample then arrives live)."""
 
     def __init__(
         self,
@@ -92,90 +84,99 @@ class LatestFetcher:
         self._accept = accept
         self._live = live_keys
         self._timeout_s = timeout_s
-        self._lock = threading.Lock()
-        self._keys: dict[str, _Key] = {}
+        self._queriers: dict[str, Any] = {}
+        """Keys with a token -> their querier (fetcher thread only)."""
+        self._empty: dict[str, int] = {}
         self._done: set[str] = set()
-        """Keys whose stored value was delivered (or superseded by a live sample); asked no more."""
-        self._closing = False
+        """Keys whose stored value was delivered (or given up); asked no more until their token goes."""
+        self._stop = threading.Event()
+        # Ends queries in flight on close, and waits until Zenoh has released them.
+        self._cancel = zenoh.CancellationToken()
         self.fetched = 0
         """Stored values delivered."""
-        # Unbounded and lossless: items are token and matching changes, a handful per publisher.
-        self._worker = Worker(f"drnav-latest:{name}", 1 << 30, self._handle, lambda _i: None, inline=False)
-        self._subs: list[Any] = []
-        for selector in selectors:
-            self._subs.append(session.liveliness().declare_subscriber(selector, self._on_token, history=True))
+        self._subs = [session.liveliness().declare_subscriber(sel, history=True) for sel in selectors]
+        self._thread = threading.Thread(target=self._run, name=f"drnav-latest:{name}", daemon=True)
+        self._thread.start()
 
-    # Zenoh callback threads: only queue.
-    def _on_token(self, sample: zenoh.Sample) -> None:
-        self._worker.push(("token", str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT), False)
-
-    def _handle(self, item: tuple[str, str, bool]) -> None:
-        what, key, up = item
-        if self._closing:
-            return
-        if what == "token" and up:
-            self._follow(key)
-        elif what == "token":
-            self._forget(key)
-        elif up:  # the key's querier now matches a queryable
-            self._ask(key)
-
-    def _follow(self, key: str) -> None:
-        with self._lock:
-            if key in self._keys:
-                return
-        querier = self._session.declare_querier(key, timeout=self._timeout_s)
-        listener = querier.declare_matching_listener(
-            lambda status: self._worker.push(("match", key, bool(status.matching)), False)
-        )
-        with self._lock:
-            self._keys[key] = _Key(querier, listener)
-        # The listener reports changes only; the queryable may already be known.
-        if querier.matching_status.matching:
-            self._ask(key)
-
-    def _forget(self, key: str) -> None:
-        """The publisher left: a new one on this key is asked again, and its stored value counts as new."""
-        with self._lock:
-            entry = self._keys.pop(key, None)
-            self._done.discard(key)
-            self._live.discard(key)
-        if entry is not None:
-            entry.undeclare()
-
-    def _ask(self, key: str) -> None:
-        with self._lock:
-            entry = self._keys.get(key)
-            if entry is None or key in self._done or key in self._live:
-                return
-
-        def on_reply(reply: zenoh.Reply) -> None:
-            ok = reply.ok
-            if ok is None or self._closing:
-                return
-            rkey = str(ok.key_expr)
-            with self._lock:
-                if rkey in self._done or rkey in self._live:  # asked twice, or a live sample came first
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._read_tokens()
+                waiting = self._ask_ready()
+            except Exception as e:  # the session closed under us
+                if self._stop.is_set():
                     return
-                self._done.add(rkey)
-                self.fetched += 1
-            self._accept(rkey, ok.payload)
+                log.warning("latest-value fetch failed: %s", e)
+                waiting = True
+            self._stop.wait(self.POLL_S if waiting else self.IDLE_S)
 
-        try:
-            entry.querier.get(on_reply)
-        except Exception as e:  # the session is closing
-            log.debug("latest query on %s failed: %s", key, e)
+    def _read_tokens(self) -> None:
+        for sub in self._subs:
+            while (sample := sub.try_recv()) is not None:
+                key = str(sample.key_expr)
+                if sample.kind == zenoh.SampleKind.PUT:
+                    if key not in self._queriers:
+                        self._queriers[key] = self._session.declare_querier(key, timeout=self._timeout_s)
+                else:  # the publisher left: a new one on this key is asked again
+                    querier = self._queriers.pop(key, None)
+                    self._done.discard(key)
+                    self._empty.pop(key, None)
+                    self._live.discard(key)  # its stored value will be newer than what was delivered
+                    if querier is not None:
+                        _undeclare(querier, key)
+
+    def _ask_ready(self) -> bool:
+        """Ask every followed key whose querier matches; True if some key still waits."""
+        waiting = False
+        for key, querier in list(self._queriers.items()):
+            if key in self._done or key in self._live or self._stop.is_set():
+                continue
+            if not querier.matching_status.matching:
+                waiting = True
+                continue
+            if self._ask(querier):
+                self._done.add(key)
+            elif (n := self._empty.get(key, 0) + 1) >= self.MAX_EMPTY:
+                self._done.add(key)
+            else:
+                self._empty[key] = n
+                waiting = True
+        return waiting
+
+    def _ask(self, querier: Any) -> bool:
+        """One query; delivers the first reply per key unless a live sample came first. True if one came."""
+        got = False
+        for reply in querier.get(cancellation_token=self._cancel):
+            ok = reply.ok
+            if ok is None or self._stop.is_set():
+                continue
+            got = True
+            key = str(ok.key_expr)
+            if key in self._done or key in self._live:
+                continue
+            self._done.add(key)
+            self.fetched += 1
+            self._accept(key, ok.payload)
+        return got
 
     def undeclare(self) -> None:
-        """Stop following; safe to call twice."""
-        self._closing = True
+        """Stop following and release everything; safe to call twice."""
+        self._stop.set()
+        self._cancel.cancel()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(self._timeout_s + 1.0)
+            if self._thread.is_alive():
+                log.warning("%s still running after %.1f s; leaving it", self._thread.name, self._timeout_s)
         for sub in self._subs:
-            try:
-                sub.undeclare()
-            except Exception as e:
-                log.debug("undeclare of latest token subscriber failed: %s", e)
-        self._worker.stop(self._timeout_s)
-        with self._lock:
-            entries, self._keys = list(self._keys.values()), {}
-        for entry in entries:
-            entry.undeclare()
+            _undeclare(sub, "latest token subscriber")
+        self._subs = []
+        queriers, self._queriers = list(self._queriers.items()), {}
+        for key, querier in queriers:
+            _undeclare(querier, key)
+
+
+def _undeclare(entity: Any, what: str) -> None:
+    try:
+        entity.undeclare()
+    except Exception as e:  # already undeclared, or the session closed first
+        log.debug("undeclare of %s failed: %s", what, e)
