@@ -92,8 +92,6 @@ class LatestFetcher:
         self._stop = threading.Event()
         # Ends queries in flight on close, and waits until Zenoh has released them.
         self._cancel = zenoh.CancellationToken()
-        self.fetched = 0
-        """Stored values delivered."""
         self._subs = [session.liveliness().declare_subscriber(sel, history=True) for sel in selectors]
         self._thread = threading.Thread(target=self._run, name=f"drnav-latest:{name}", daemon=True)
         self._thread.start()
@@ -155,7 +153,6 @@ class LatestFetcher:
             if key in self._done or key in self._live:
                 continue
             self._done.add(key)
-            self.fetched += 1
             self._accept(key, ok.payload)
         return got
 
