@@ -39,6 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--request-timeout-s", type=float, default=None, help="robot answer timeout (default 2 s)"
     )
+    parser.add_argument(
+        "--mission-audit-s",
+        type=float,
+        default=None,
+        help="end a running mission after its robot's state has disagreed this long (default 5 s; 0 = off)",
+    )
     parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
 
 
@@ -52,7 +58,7 @@ def build(args: argparse.Namespace) -> tuple[Settings, TokenBook, str | None]:
         "zenoh_config": args.zenoh_config,
         "viser": not args.no_viser,
     }
-    for name in ("host", "port", "db", "request_timeout_s"):
+    for name in ("host", "port", "db", "request_timeout_s", "mission_audit_s"):
         if getattr(args, name) is not None:
             kw[name] = getattr(args, name)
     if args.zenoh_listen is not None:

@@ -15,6 +15,7 @@ import httpx
 from transport import Bus, BusConfig, BusTimeoutError, NoResponderError
 from transport.messages import TERMINAL_STATUSES, SnapshotReply, SnapshotRequest
 
+from .audit import MissionAudit
 from .auth import TokenBook
 from .bridge import Bridge
 from .fleet import Fleet
@@ -83,6 +84,17 @@ class ServerContext:
                 if self.gui is not None:
                     self.gui.on_robot(view)
 
+    async def _run_audit(self, period_s: float = 0.5) -> None:
+        audit = MissionAudit(
+            self.store, self.fleet, self.control.finish, grace_s=self.settings.mission_audit_s
+        )
+        while True:
+            await asyncio.sleep(period_s)
+            try:
+                await self.run_blocking(audit.check)
+            except Exception:  # noqa: BLE001 - a store hiccup must not end the audit
+                log.exception("mission audit failed")
+
     async def _reconcile_after_restart(self) -> None:
         """Missions left running by a previous server: keep tracking them if their robot still runs them."""
         await asyncio.sleep(self.settings.lost_grace_s)
@@ -148,6 +160,8 @@ async def open_context(settings: Settings, tokens: TokenBook) -> ServerContext:
         await asyncio.to_thread(_open_viser, ctx)
     bridge.start()
     ctx.tasks.append(loop.create_task(ctx._watch_stale()))
+    if settings.mission_audit_s > 0:
+        ctx.tasks.append(loop.create_task(ctx._run_audit()))
     if store.active_missions():
         ctx.tasks.append(loop.create_task(ctx._reconcile_after_restart()))
     return ctx

@@ -29,6 +29,8 @@ class _Robot:
     last_state_mono_s: float | None = None
     """Monotonic time of the last RobotState, for staleness (immune to wall-clock steps)."""
     state: RobotState | None = None
+    state_since_up: bool = False
+    """Whether ``state`` arrived since the robot last came online (not left over from before)."""
     estop: bool = False
     mission_id: str | None = None
     mission_set_ns: int = 0
@@ -59,6 +61,7 @@ class Fleet:
             if r.online == alive:
                 return None
             r.online = alive
+            r.state_since_up = False
             if alive:
                 r.last_seen_ns = time.time_ns()
                 # A robot that just came up is stale until its first state arrives (or not at all, if quick).
@@ -71,6 +74,7 @@ class Fleet:
         with self._lock:
             r = self._robots.setdefault(robot_id, _Robot(robot_id))
             r.state = state
+            r.state_since_up = r.online
             r.last_seen_ns = time.time_ns()
             r.last_state_mono_s = time.monotonic()
             r.estop = state.estop
@@ -127,6 +131,14 @@ class Fleet:
     def list(self) -> list[dict[str, Any]]:
         with self._lock:
             return [self._view(r) for r in sorted(self._robots.values(), key=lambda r: r.id)]
+
+    def live_state(self, robot_id: str) -> RobotState | None:
+        """The robot's latest state if it is current: online, not stale, and received since it came up."""
+        with self._lock:
+            r = self._robots.get(robot_id)
+            if r is None or not r.online or not r.state_since_up or self._is_stale(r, time.monotonic()):
+                return None
+            return r.state
 
     def state(self, robot_id: str) -> RobotState | None:
         with self._lock:

@@ -113,10 +113,16 @@ class MissionControl:
             except Exception:  # noqa: BLE001 - a view bug must not fail the command
                 log.exception("mission listener failed")
 
-    def finish(self, mission_id: str, status: str, detail: str) -> dict[str, Any] | None:
-        """End an active mission on the server's authority (robot lost, e-stop, canceled while unreachable)."""
+    def finish(
+        self, mission_id: str, status: str, detail: str, source: str = "server"
+    ) -> dict[str, Any] | None:
+        """End an active mission on the server's authority (robot lost, e-stop, canceled while unreachable).
+
+        ``source`` goes into the mission's result: ``"server"``, or ``store.SOURCE_ROBOT_STATE`` when the end
+        was read from the robot's state (the robot's own final event, if it arrives later, then replaces it).
+        """
         m = self.store.finish_mission(
-            mission_id, status, {"event": status, "detail": detail, "source": "server"}
+            mission_id, status, {"event": status, "detail": detail, "source": source}
         )
         if m is not None:
             self.fleet.set_mission(m["robot_id"], None, only_if=mission_id)

@@ -71,6 +71,13 @@ class Settings(BaseSettings):
         ge=0,
         description="After start-up, a running mission whose robot is not back online within this is interrupted.",
     )
+    mission_audit_s: float = Field(
+        default=5.0,
+        ge=0,
+        le=3600,
+        description="A running mission whose robot's live state has said otherwise for this long (its final "
+        "event was lost) is ended from that state; 0 turns the audit off.",
+    )
     scene_rate_hz: float = Field(
         default=5.0, gt=0, le=60, description="Max viser scene refresh rate per robot."
     )

@@ -119,6 +119,20 @@ def _mission_row(r: sqlite3.Row) -> dict[str, Any]:
     }
 
 
+SOURCE_ROBOT_STATE = "robot_state"
+"""``result.source`` of a mission the server ended from its robot's state, without the final event."""
+
+
+def _result_source(result_json: str | None) -> str | None:
+    if not result_json:
+        return None
+    try:
+        result = json.loads(result_json)
+    except ValueError:
+        return None
+    return result.get("source") if isinstance(result, dict) else None
+
+
 def event_dict(r: sqlite3.Row | dict[str, Any]) -> dict[str, Any]:
     data = r["data"]
     return {
@@ -309,19 +323,27 @@ class Store:
                 row = self._db.execute("SELECT * FROM missions WHERE id = ?", (ev.mission_id,)).fetchone()
             changed = False
             # Terminal statuses are final, and an older event (redelivered from a cache) never rolls back a
-            # newer one.
-            if row["status"] not in TERMINAL_STATUSES and ev.seq > row["last_seq"]:
+            # newer one. The one exception: an end the server only inferred from the robot's state (its final
+            # event had not arrived) gives way to the robot's own final event, which says why.
+            provisional = (
+                row["status"] in TERMINAL_STATUSES
+                and ev.status in TERMINAL_STATUSES
+                and _result_source(row["result"]) == SOURCE_ROBOT_STATE
+            )
+            if (row["status"] not in TERMINAL_STATUSES or provisional) and ev.seq > row["last_seq"]:
                 terminal = ev.status in TERMINAL_STATUSES
                 result = (
                     json.dumps({"event": ev.event, "detail": ev.detail, "step": ev.step, "data": ev.data})
                     if terminal
                     else row["result"]
                 )
+                # A provisional end keeps its time: the server saw the mission over then.
+                ended_ns = row["ended_ns"] if provisional else time.time_ns() if terminal else None
                 self._db.execute(
                     "UPDATE missions SET status = ?, last_seq = ?, ended_ns = ?, result = ? WHERE id = ?",
-                    (ev.status, ev.seq, time.time_ns() if terminal else None, result, ev.mission_id),
+                    (ev.status, ev.seq, ended_ns, result, ev.mission_id),
                 )
-                changed = ev.status != row["status"] or terminal
+                changed = ev.status != row["status"] or terminal or provisional
             elif row["status"] not in TERMINAL_STATUSES:
                 self._db.execute(
                     "UPDATE missions SET last_seq = MAX(last_seq, ?) WHERE id = ?", (ev.seq, ev.mission_id)

@@ -173,8 +173,13 @@ class RobotState(WireMessage):
         default=0.0, description="Yaw rate, radians per second, counter-clockwise positive."
     )
     mode: RobotMode = Field(default="idle", description="What the robot is doing (see RobotMode).")
-    mission_id: Ident | None = Field(default=None, description="Mission being run, or None when idle.")
-    mission_status: MissionStatus | None = Field(default=None, description="Status of that mission, if any.")
+    mission_id: Ident | None = Field(
+        default=None,
+        description="Mission being run; once it ends, that last mission until the next starts. None before any.",
+    )
+    mission_status: MissionStatus | None = Field(
+        default=None, description="Status of that mission: terminal once it has ended. None with no mission."
+    )
     estop: bool = Field(default=False, description="True while the emergency stop is engaged.")
     step: int = Field(
         default=0, ge=0, description="Agent step counter (actions taken) in the current mission."

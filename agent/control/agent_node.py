@@ -88,6 +88,9 @@ class AgentNode:
         self._estop = False
         self._pending: _Mission | None = None
         self._active: _Mission | None = None
+        # The last mission that ended: the state keeps naming it, with its final status, until the next one
+        # starts, so a server that missed the final event can still tell how it ended.
+        self._ended: _Mission | None = None
         self._cancel: str | None = None
         self._mode = "idle"
         self.perceiver = self._build_perceiver(options)
@@ -253,6 +256,7 @@ class AgentNode:
         self._event(m, status, status, detail, {"steps": m.steps, "plans": self.nav.cost_plans})
         with self._lock:
             self._active = None
+            self._ended = m
             self._cancel = None
         self._mode = "estopped" if self.estop else "stopped"
         self._publish_state(self.source.observe())
@@ -301,12 +305,13 @@ class AgentNode:
 
     def _publish_state(self, frame: Any) -> None:
         m = self._active
+        last = m or self._ended
         p = frame.pose
         self.bus.publish(
             self.rid,
             RobotState(
                 x_m=p.x_m, y_m=p.y_m, yaw_rad=p.yaw_rad, mode=self._mode, estop=self.estop,
-                mission_id=m.mission_id if m else None, mission_status=m.status if m else None,
+                mission_id=last.mission_id if last else None, mission_status=last.status if last else None,
                 step=m.steps if m else 0, status_text=(self._goal_text() if m else "idle")[:2000],
             ),
         )  # fmt: skip

@@ -120,6 +120,11 @@ def test_goal_runs_to_success_with_events_and_telemetry(agent):
         topics = set(watch.topics)
         first = next(m for _, m in watch.events if m.mission_id == "m-ok")
     assert first.target == "EspressoMachine"
+    # Once idle, the state still names the mission with its final status (what the server's audit reads).
+    assert watch.wait(
+        lambda w: any(s.mission_id == "m-ok" and s.mission_status == "succeeded" and s.mode != "exploring"
+                      for _, s in w.states), 10,
+    ), "the state after the mission does not report how it ended"  # fmt: skip
     assert {
         "RobotState",
         "MapUpdate",

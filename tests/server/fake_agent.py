@@ -8,7 +8,8 @@ JPEG crop) and mission events: a proposal the validator rejects, then one it con
     python -m tests.server.fake_agent --robot robot-0 --connect tcp/127.0.0.1:7447 [--steps 20] [--step-s 0.05]
 
 ``--hang-goals`` makes goal requests go unanswered (the server's 504 path); ``--garbage`` also publishes a
-malformed state message every step (the server must drop and count it and stay up).
+malformed state message every step (the server must drop and count it and stay up); ``--final-event-delay-s``
+delays a mission's final event, or with a negative value never sends it (the mission audit's path).
 """
 
 from __future__ import annotations
@@ -54,6 +55,9 @@ class FakeAgent:
         self.lock = threading.Lock()
         self.estop = False
         self.mission: dict | None = None
+        self.last: dict | None = (
+            None  # the last mission that ended; the state names it, as drnav agent's does
+        )
         self.cancel_flag = threading.Event()
         self.x, self.y, self.yaw = 1.0, 1.0, 0.0
         self.step = 0
@@ -114,13 +118,13 @@ class FakeAgent:
         )  # fmt: skip
 
     def publish_state(self) -> None:
-        m = self.mission
+        m = self.mission or self.last
         self.bus.publish(
             self.rid,
             RobotState(
                 x_m=self.x, y_m=self.y, yaw_rad=self.yaw, mode=self.mode, estop=self.estop, step=self.step,
                 mission_id=m["id"] if m else None, mission_status=m.get("status") if m else None,
-                status_text=f"step {self.step}" if m else "idle",
+                status_text=f"step {self.step}" if self.mission else "idle",
             ),
         )  # fmt: skip
         if self.args.garbage:
@@ -219,9 +223,18 @@ class FakeAgent:
                 self.propose(m, det_id=2, agree=True)
         status, detail = end
         m["status"] = status
-        self.event(m, "finished", status, detail)
+        if self.args.final_event_delay_s is None:
+            self.event(m, "finished", status, detail)
+        elif self.args.final_event_delay_s >= 0:
+            # The final event "arrives late": it is published only after the given delay.
+            timer = threading.Timer(
+                self.args.final_event_delay_s, self.event, (m, "finished", status, detail)
+            )
+            timer.daemon = True
+            timer.start()
         with self.lock:
             self.mission = None
+            self.last = m
         self.mode = "estopped" if self.estop else "idle"
 
     def run(self) -> None:
@@ -244,6 +257,12 @@ def main() -> int:
     ap.add_argument("--step-s", type=float, default=0.05)
     ap.add_argument("--hang-goals", action="store_true")
     ap.add_argument("--garbage", action="store_true")
+    ap.add_argument(
+        "--final-event-delay-s",
+        type=float,
+        default=None,
+        help="publish a mission's final event this much later; negative: never (a lost final event)",
+    )
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     agent = FakeAgent(args)

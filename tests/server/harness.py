@@ -56,6 +56,7 @@ class ServerProcess:
     db: Path | None = None
     viser: bool = True
     request_timeout_s: float = 2.0
+    mission_audit_s: float | None = None
     proc: subprocess.Popen | None = None
 
     @property
@@ -89,6 +90,8 @@ class ServerProcess:
         ]  # fmt: skip
         if not self.viser:
             cmd.append("--no-viser")
+        if self.mission_audit_s is not None:
+            cmd += ["--mission-audit-s", str(self.mission_audit_s)]
         with open(self.tmp / f"server-{self.port}.log", "ab") as log:  # the child keeps its own descriptor
             self.proc = subprocess.Popen(
                 cmd, cwd=REPO, env=_env(), stdout=log, stderr=subprocess.STDOUT, start_new_session=True
