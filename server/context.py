@@ -43,6 +43,7 @@ class ServerContext:
     viser: Any = None
     scene: Any = None
     gui: Any = None
+    audit: MissionAudit | None = None
     viser_http: httpx.AsyncClient | None = None
     tasks: list[asyncio.Task[None]] = field(default_factory=list)
 
@@ -85,13 +86,11 @@ class ServerContext:
                     self.gui.on_robot(view)
 
     async def _run_audit(self, period_s: float = 0.5) -> None:
-        audit = MissionAudit(
-            self.store, self.fleet, self.control.finish, grace_s=self.settings.mission_audit_s
-        )
+        assert self.audit is not None
         while True:
             await asyncio.sleep(period_s)
             try:
-                await self.run_blocking(audit.check)
+                await self.run_blocking(self.audit.check)
             except Exception:  # noqa: BLE001 - a store hiccup must not end the audit
                 log.exception("mission audit failed")
 
@@ -161,6 +160,7 @@ async def open_context(settings: Settings, tokens: TokenBook) -> ServerContext:
     bridge.start()
     ctx.tasks.append(loop.create_task(ctx._watch_stale()))
     if settings.mission_audit_s > 0:
+        ctx.audit = MissionAudit(store, fleet, control.finish, grace_s=settings.mission_audit_s)
         ctx.tasks.append(loop.create_task(ctx._run_audit()))
     if store.active_missions():
         ctx.tasks.append(loop.create_task(ctx._reconcile_after_restart()))

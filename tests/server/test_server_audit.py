@@ -199,6 +199,7 @@ def test_a_lost_final_event_still_ends_the_mission_with_the_status_the_robot_rep
     assert "finished" not in [e["event"] for e in done["events"]]
     with srv.client() as op:
         robot = op.get("/api/v1/robots/robot-lost").json()
+        assert op.get("/api/v1/stats").json()["missions_ended_from_state"] >= 1
     assert robot["mission_id"] is None
 
 

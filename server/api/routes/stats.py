@@ -1,7 +1,8 @@
 """``GET /api/v1/stats``: operational counters (an addition to the DESIGN.md table).
 
 Bus counters (received, dropped undecodable payloads by reason, queue drops), SSE fan-out counters (clients,
-telemetry dropped for slow clients) and bridge handling errors, so dropped input is visible, not silent.
+telemetry dropped for slow clients), bridge handling errors and missions the audit ended, so dropped input is
+visible, not silent.
 """
 
 from dataclasses import asdict
@@ -28,6 +29,8 @@ def stats(ctx: ContextDep, _user: CurrentUser) -> dict[str, Any]:
         },
         "sse": {"clients": ctx.hub.subscriber_count, **asdict(ctx.hub.stats)},
         "bridge_errors": dict(ctx.bridge.errors),
+        # Missions ended from their robot's state because their final event never arrived (server/audit.py).
+        "missions_ended_from_state": ctx.audit.ended if ctx.audit is not None else 0,
         "viser": {
             "renders": getattr(ctx.scene, "renders", 0),
             "render_errors": getattr(ctx.scene, "render_errors", 0),
