@@ -42,6 +42,8 @@ CREATE TABLE IF NOT EXISTS missions (
 );
 CREATE INDEX IF NOT EXISTS missions_robot ON missions (robot_id, created_ns);
 CREATE INDEX IF NOT EXISTS missions_created ON missions (created_ns);
+-- active_missions() runs twice a second (the mission audit): no scan of the whole history for it.
+CREATE INDEX IF NOT EXISTS missions_status ON missions (status);
 CREATE TABLE IF NOT EXISTS events (
     id INTEGER PRIMARY KEY,
     robot_id TEXT NOT NULL,
