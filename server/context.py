@@ -13,9 +13,9 @@ from typing import Any
 import httpx
 
 from transport import Bus, BusConfig, BusTimeoutError, NoResponderError
-from transport.messages import TERMINAL_STATUSES, SnapshotReply, SnapshotRequest
+from transport.messages import SnapshotReply, SnapshotRequest
 
-from .audit import MissionAudit
+from .audit import MissionAudit, disagreement
 from .auth import TokenBook
 from .bridge import Bridge
 from .fleet import Fleet
@@ -23,7 +23,7 @@ from .hub import EventHub
 from .missions import MissionControl
 from .relay import ViserRoles
 from .settings import Settings
-from .store import Store
+from .store import SOURCE_ROBOT_STATE, Store
 
 log = logging.getLogger(__name__)
 
@@ -106,10 +106,10 @@ class ServerContext:
             state = reply.state if reply is not None else None
             if state is None:
                 continue
-            if state.mission_id != m["id"]:
-                self.control.finish(m["id"], "interrupted", "robot no longer runs this mission")
-            elif state.mission_status in TERMINAL_STATUSES:
-                self.control.finish(m["id"], state.mission_status, "ended while the server was down")
+            # Ended while the server was down, with its final event no longer in the agent's cache?
+            verdict = disagreement(m, state)
+            if verdict is not None:
+                self.control.finish(m["id"], *verdict, SOURCE_ROBOT_STATE)
             else:
                 self.fleet.set_mission(m["robot_id"], m["id"])
                 log.info("tracking mission %s on %s again", m["id"], m["robot_id"])
