@@ -16,12 +16,15 @@ stream_a() {
   }
   robothor_round 50
   robothor_round 100
-  for p in weak-validator strong-validator perfect; do
-    for m in esc doubly-right; do
-      stage $B --suite robothor --method $m --perception-profile $p --episodes 50 --out $R/sweep-$p/$m
+  sweep_round() {
+    for p in weak-validator strong-validator perfect; do
+      for m in esc doubly-right; do
+        stage $B --suite robothor --method $m --perception-profile $p --episodes $1 --out $R/sweep-$p/$m
+      done
     done
-  done
-  for m in fbe esc doubly-right; do stage $B --suite robothor --method $m --world-priors shuffled --episodes 50 --out $R/shuffled/$m; done
+    for m in fbe esc doubly-right; do stage $B --suite robothor --method $m --world-priors shuffled --episodes $1 --out $R/shuffled/$m; done
+  }
+  sweep_round 50
   bash bench/results/run_control.sh
   robothor_round 150
   robothor_round 200
@@ -30,6 +33,7 @@ stream_a() {
     stage $B --suite robothor --method $m --method-opt fallback_lethal_radius_m=0.18 --episodes 200 \
       --out $R/option-fallback/$m
   done
+  sweep_round 100
 }
 stream_b() {
   for n in 25 50 75 100; do pasture "uncommon appearance appearance-distract spatial spatial-distract" $n; done

@@ -122,6 +122,44 @@ else:
             if row:
                 print(f"| {p} | `{m}` | {row} |")
 
+
+def outcomes(path, n):
+    """Episode index -> success, over episodes 0..n-1 of a run that finished without error."""
+    f = R / path / "episodes.jsonl"
+    recs = [json.loads(line) for line in f.read_text().splitlines() if line.strip()] if f.exists() else []
+    return {r["index"]: bool(r["success"]) for r in recs if r.get("status") == "ok" and r["index"] < n}
+
+
+def mcnemar_p(b, c):
+    """Exact two-sided McNemar p-value for b and c discordant pairs (a binomial test of b against p = 1/2)."""
+    from scipy.stats import binomtest
+
+    return binomtest(b, b + c, 0.5).pvalue if b + c else 1.0
+
+
+if any(load(f"sweep-{p}/{m}") for p in SWEEP for m in ["esc", "doubly-right"]):
+    # The rows above are the same episodes, so the fair test of "does validation pay" is paired: which
+    # episodes one method solved and the other did not.
+    print(
+        "\nPaired on those episodes (`doubly-right` against `esc` with the same perception profile; exact "
+        "McNemar test on the episodes only one of them solved):\n\n"
+        "| profile | episodes | only `doubly-right` succeeded | only `esc` succeeded | SR difference, points | "
+        "McNemar p |\n|---|---:|---:|---:|---:|---:|"
+    )
+    n = min(
+        (c["episodes"] for q in SWEEP for m in ["esc", "doubly-right"] if (c := load(f"sweep-{q}/{m}"))),
+        default=0,
+    )
+    for p in ["weak-validator", "glip-like", "strong-validator", "perfect"]:
+        runs = [f"robothor/{m}" if p == "glip-like" else f"sweep-{p}/{m}" for m in ["doubly-right", "esc"]]
+        dr, esc = (outcomes(r, n) for r in runs)
+        both = sorted(set(dr) & set(esc))
+        if not both:
+            continue
+        b = sum(dr[i] and not esc[i] for i in both)
+        c = sum(esc[i] and not dr[i] for i in both)
+        print(f"| {p} | {len(both)} | {b} | {c} | {100 * (b - c) / len(both):+.0f} | {mcnemar_p(b, c):.3g} |")
+
 print("\n### Shuffled-priors control (RoboTHOR-style)\n")
 if not any(load(f"shuffled/{m}") for m in ["fbe", "esc", "doubly-right"]):
     print("Not run yet in this snapshot (`run_all.sh a` runs it after the sweep).")
