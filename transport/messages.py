@@ -343,7 +343,9 @@ class MissionEvent(WireMessage):
     SCHEMA: ClassVar[str] = "drnav.MissionEvent/1"
     schema_: Literal["drnav.MissionEvent/1"] = _header("MissionEvent")
     mission_id: Ident = Field(description="Mission the event belongs to.")
-    event: Label = Field(description="Event kind, e.g. accepted, frontier, candidate, verified, finished.")
+    event: Label = Field(
+        description="Event kind, e.g. accepted, exploring, verifying, candidate-dropped, succeeded, finished."
+    )
     status: MissionStatus = Field(description="Mission status after this event.")
     target: Label = Field(default="", description="Target category being searched for.")
     description: Annotated[str, Field(max_length=300)] = Field(default="", description="Target description.")

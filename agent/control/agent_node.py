@@ -72,6 +72,8 @@ class _Mission:
     seed: int | None
     status: str = "accepted"
     steps: int = 0
+    drops_reported: set[int] = field(default_factory=set)
+    """Candidates whose drop was published as a ``candidate-dropped`` event."""
 
 
 class AgentNode:
@@ -277,6 +279,7 @@ class AgentNode:
         m.steps += 1
         self.ticks += 1
         self._publish_step(m, frame, percep)
+        self._report_drops(m)
         if self.nav.status in ("exploring", "verifying") and m.status != self.nav.status:
             self._event(m, self.nav.status, self.nav.status, self.nav.info.reason or self._goal_text())
         if action is Action.STOP:
@@ -290,6 +293,21 @@ class AgentNode:
             self._end(m, "interrupted", "e-stop engaged")
             return
         self.source.step(action)
+
+    def _report_drops(self, m: _Mission) -> None:
+        """One event per target candidate the navigator gave up on, with its reason: a decision the operator
+        must be able to see (the robot saw something it took for the target, and walked away from it)."""
+        for c in self.nav.candidates.items:
+            if not c.dropped or c.cand_id in m.drops_reported:
+                continue
+            m.drops_reported.add(c.cand_id)
+            agreed = sum(p >= 0.5 for p in c.p_yes)
+            self._event(
+                m, "candidate-dropped", m.status,
+                f"gave up on the candidate at ({c.xy_m[0]:.2f}, {c.xy_m[1]:.2f}): {c.drop_reason}",
+                {"candidate": c.cand_id, "x_m": round(c.xy_m[0], 3), "y_m": round(c.xy_m[1], 3),
+                 "detections": c.hits, "reviews": len(c.p_yes), "reviews_agreed": agreed},
+            )  # fmt: skip
 
     def _goal_text(self) -> str:
         g = self.nav.goal

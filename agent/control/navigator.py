@@ -253,7 +253,9 @@ class Navigator:
         c = self.config
         cand.pursuit_steps += 1
         if cand.pursuit_steps > c.candidate_pursuit_steps:
-            self.candidates.drop(cand, f"not confirmed after {c.candidate_pursuit_steps} steps of pursuit")
+            # A confirmed candidate can time out too (never within the stop distance): say which it was.
+            what = "reached" if cand.confirmed else "confirmed"
+            self.candidates.drop(cand, f"not {what} after {c.candidate_pursuit_steps} steps of pursuit")
             self.goal = None
             return None
         dist = math.dist(cand.xy_m, (pose.x_m, pose.y_m))

@@ -1,0 +1,56 @@
+"""A target candidate the navigator gives up on is published as one ``candidate-dropped`` mission event."""
+
+from __future__ import annotations
+
+import threading
+
+from agent.control.agent_node import AgentNode, AgentOptions, _Mission
+from agent.control.sim_source import SimSource
+from agent.geometry import Pose2D
+from agent.perception import TargetSpec
+from tests.transport._helpers import bus_pair, wait_matched, wait_until
+from transport import keys, messages
+
+RID = "agent-d"
+
+
+def test_a_dropped_candidate_is_reported_once_with_its_reason_and_reviews(tcp_port: int) -> None:
+    with bus_pair(tcp_port) as (server, agent_bus):
+        lock = threading.Lock()
+        events: list[messages.MissionEvent] = []
+
+        def on_event(_rid: str, m: messages.WireMessage) -> None:
+            assert isinstance(m, messages.MissionEvent)
+            with lock:
+                events.append(m)
+
+        server.subscribe(keys.topic_key(RID, "events"), on_event)
+        node = AgentNode(agent_bus, SimSource(3), AgentOptions(robot_id=RID, rate_hz=0.0))
+        try:
+            mission = _Mission("m-d", TargetSpec("Mug"), "mug", None, status="verifying")
+            node.nav.reset(mission.target, node.source.observe())
+            cands = node.nav.candidates
+            kept = cands.observe((0.5, 0.5), 0.4, 0.8, 1)
+            dropped = cands.observe((2.0, 1.5), 0.9, 0.7, 2)
+            for agreed in (True, True, False):
+                cands.review(dropped, agreed, 0.9 if agreed else 0.1, Pose2D(0.0, 0.0, 0.0))
+            wait_matched(agent_bus, keys.topic_key(RID, "events"))
+            node._report_drops(mission)
+            assert not events, "nothing was dropped yet"
+            cands.drop(dropped, "not reached after 80 steps of pursuit")
+            node._report_drops(mission)
+            node._report_drops(mission)  # the next steps must not repeat it
+            assert wait_until(lambda: len(events) >= 1, 5.0)
+            with lock:
+                got = list(events)
+            assert len(got) == 1, got
+            ev = got[0]
+            assert ev.event == "candidate-dropped" and ev.status == "verifying" and ev.mission_id == "m-d"
+            assert "(2.00, 1.50)" in ev.detail and "not reached after 80 steps of pursuit" in ev.detail
+            assert ev.data == {
+                "candidate": dropped.cand_id, "x_m": 2.0, "y_m": 1.5, "detections": 1, "reviews": 3,
+                "reviews_agreed": 2,
+            }  # fmt: skip
+            assert not kept.dropped and mission.drops_reported == {dropped.cand_id}
+        finally:
+            node.close()
