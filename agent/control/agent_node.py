@@ -287,7 +287,10 @@ class AgentNode:
             self._end(m, "succeeded" if ok else "failed", self.nav.info.reason)
             return
         if m.steps >= self.opts.max_steps:
-            self._end(m, "failed", f"no target confirmed within {self.opts.max_steps} steps")
+            # Not "no target confirmed": a confirmed candidate may have been dropped (candidate-dropped events).
+            self._end(
+                m, "failed", f"step budget of {self.opts.max_steps} used up without stopping at a target"
+            )
             return
         if self.estop:  # engaged while this step was being decided: do not move
             self._end(m, "interrupted", "e-stop engaged")

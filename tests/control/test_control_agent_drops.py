@@ -1,4 +1,5 @@
-"""A target candidate the navigator gives up on is published as one ``candidate-dropped`` mission event."""
+"""What the agent tells the operator when it gives up: each dropped target candidate as one ``candidate-dropped``
+mission event, and a spent step budget as a failure that says so."""
 
 from __future__ import annotations
 
@@ -52,5 +53,34 @@ def test_a_dropped_candidate_is_reported_once_with_its_reason_and_reviews(tcp_po
                 "reviews_agreed": 2,
             }  # fmt: skip
             assert not kept.dropped and mission.drops_reported == {dropped.cand_id}
+        finally:
+            node.close()
+
+
+def test_a_spent_step_budget_ends_the_mission_as_failed_and_says_so(tcp_port: int) -> None:
+    with bus_pair(tcp_port) as (server, agent_bus):
+        lock = threading.Lock()
+        events: list[messages.MissionEvent] = []
+
+        def on_event(_rid: str, m: messages.WireMessage) -> None:
+            assert isinstance(m, messages.MissionEvent)
+            with lock:
+                events.append(m)
+
+        server.subscribe(keys.topic_key(RID, "events"), on_event)
+        node = AgentNode(agent_bus, SimSource(3), AgentOptions(robot_id=RID, rate_hz=0.0, max_steps=3))
+        node.start()
+        try:
+            wait_matched(agent_bus, keys.topic_key(RID, "events"))
+            assert node.on_goal(messages.MissionRequest(mission_id="m-b", target="mug")).accepted
+
+            def last() -> messages.MissionEvent | None:
+                with lock:
+                    return events[-1] if events and events[-1].status == "failed" else None
+
+            assert wait_until(lambda: last() is not None, 60.0), events
+            ev = last()
+            assert ev is not None and ev.step == 3
+            assert ev.detail == "step budget of 3 used up without stopping at a target"
         finally:
             node.close()
