@@ -13,7 +13,8 @@ Each is the same navigator with a different frontier policy, perception and conf
 Options (``MethodContext.options``): ``perception_profile`` (default ``glip-like``), ``initiator`` (default
 ``sim``; ``oracle`` for oracle-perception), ``validator`` (default ``sim``), ``planner`` (default ``fmm``),
 and ``--method-opt`` keys ``policy`` (esc|nearest), ``consistent_hits``, ``min_views``, ``fused_p_yes``,
-``fallback_lethal_radius_m`` (``NavConfig.fallback_lethal_radius_m``; off by default), and ``initiator.KEY`` /
+``fallback_lethal_radius_m`` (``NavConfig.fallback_lethal_radius_m``; off by default),
+``candidate_pursuit_steps`` (``NavConfig.candidate_pursuit_steps``, default 80), and ``initiator.KEY`` /
 ``validator.KEY`` for the perception backend's config (``initiator.model_path=DIR`` for the hf backends).
 """
 
@@ -65,6 +66,7 @@ OPTIONS = (
     "min_views",
     "fused_p_yes",
     "fallback_lethal_radius_m",
+    "candidate_pursuit_steps",
 )
 """Every option the navigation methods read; any other key is refused (a typo would otherwise go unnoticed)."""
 
@@ -107,6 +109,10 @@ def check_options(o: dict[str, str], initiator: str = "sim", perception: str = "
     _float_opt(o, "fused_p_yes", 0.6)
     if "fallback_lethal_radius_m" in o:  # NavConfig checks the range
         NavConfig(fallback_lethal_radius_m=_float_opt(o, "fallback_lethal_radius_m", 0.0))
+    if "candidate_pursuit_steps" in o and _int_opt(o, "candidate_pursuit_steps", 80) < 1:
+        raise ValueError(
+            f"option candidate_pursuit_steps must be at least 1, got {o['candidate_pursuit_steps']!r}"
+        )
     check_backend_config("initiator", o.get("initiator", initiator), backend_options(o, "initiator."))
     v_opts = backend_options(o, "validator.")
     if perception == "doubly-right":
@@ -159,6 +165,9 @@ class NavMethod:
         if "fallback_lethal_radius_m" in o:
             r = _float_opt(o, "fallback_lethal_radius_m", 0.0)
             self.nav.config = replace(self.nav.config, fallback_lethal_radius_m=r)
+        if "candidate_pursuit_steps" in o:
+            n = _int_opt(o, "candidate_pursuit_steps", 80)
+            self.nav.config = replace(self.nav.config, candidate_pursuit_steps=n)
         self.task: EpisodeTask | None = None
 
     def reset(self, task: EpisodeTask, frame: Frame) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from agent.bench import MethodContext
-from agent.control.bench_methods import NavMethod
+from agent.control.bench_methods import NavMethod, check_options
 from agent.control.cli import add_arguments, nav_config
 from agent.control.nav_types import NavConfig, NavGoal, StepInfo
 from agent.control.path_follow import PathFollower, densify
@@ -109,3 +109,29 @@ def test_drnav_agent_takes_the_option_and_refuses_a_bad_value() -> None:
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--fallback-lethal-radius" in r.stderr, (
         r.stderr
     )
+
+
+def test_the_pursuit_budget_option_is_checked_and_reaches_the_navigator() -> None:
+    def method(value: str) -> NavMethod:
+        return NavMethod(
+            MethodContext(seed=0, options={"candidate_pursuit_steps": value}),
+            policy="nearest",
+            perception="initiator",
+            rule="single",
+            initiator="sim",
+        )
+
+    assert method("200").nav.config.candidate_pursuit_steps == 200
+    assert (
+        NavMethod(
+            MethodContext(seed=0, options={}),
+            policy="nearest",
+            perception="initiator",
+            rule="single",
+            initiator="sim",
+        ).nav.config.candidate_pursuit_steps
+        == 80
+    )
+    for bad in ("0", "-5", "many"):
+        with pytest.raises(ValueError, match="candidate_pursuit_steps"):
+            check_options({"candidate_pursuit_steps": bad}, perception="initiator", initiator="sim")
