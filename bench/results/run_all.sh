@@ -34,6 +34,11 @@ stream_a() {
       --out $R/option-fallback/$m
   done
   sweep_round 100
+  # a longer pursuit budget for target candidates (docs/agent.md), against the main runs on the same episodes
+  for m in oracle-perception doubly-right; do
+    stage $B --suite robothor --method $m --method-opt candidate_pursuit_steps=200 --episodes 200 \
+      --out $R/option-pursuit/$m
+  done
 }
 stream_b() {
   for n in 25 50 75 100; do pasture "uncommon appearance appearance-distract spatial spatial-distract" $n; done

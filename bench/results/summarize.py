@@ -276,3 +276,33 @@ else:
             f"{no_frontier([opt[i] for i in both])} with it. Blocked moves (collisions) in all: {bumps[0]} "
             f"without, {bumps[1]} with."
         )
+
+print(
+    "\n### Option: a longer pursuit budget for target candidates (RoboTHOR-style, the same episodes as the main "
+    "runs)\n"
+)
+PU_METHODS = [m for m in METHODS if load(f"option-pursuit/{m}")]
+if not PU_METHODS:
+    print("Not run yet in this snapshot (`--method-opt candidate_pursuit_steps=200`, docs/agent.md).")
+else:
+    print(
+        "| method | pursuit budget | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n"
+        "|---|---|---:|---|---|---:|"
+    )
+    for m in PU_METHODS:
+        n_pu = load(f"option-pursuit/{m}")["episodes"]
+        for label, p in [("80 steps (main run)", f"robothor/{m}"), ("200 steps", f"option-pursuit/{m}")]:
+            row = subset(p, n_pu)
+            if row:
+                print(f"| `{m}` | {label} | {row} |")
+    print()
+    for m in PU_METHODS:
+        n_pu = load(f"option-pursuit/{m}")["episodes"]
+        base, opt = outcomes(f"robothor/{m}", n_pu), outcomes(f"option-pursuit/{m}", n_pu)
+        both = sorted(set(base) & set(opt))
+        gained = sum(opt[i] and not base[i] for i in both)
+        lost = sum(base[i] and not opt[i] for i in both)
+        print(
+            f"- `{m}`, the same {len(both)} episodes: {gained} turned into successes and {lost} into failures "
+            f"(exact McNemar p = {mcnemar_p(gained, lost):.3g})."
+        )
