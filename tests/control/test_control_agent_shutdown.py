@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import threading
-
 import pytest
 
 from agent.control.agent_node import AgentNode, AgentOptions
 from agent.control.sim_source import SimSource
+from tests.control._events import EventLog
 from tests.transport._helpers import bus_pair, wait_matched, wait_until
 from transport import keys, messages
 
@@ -17,15 +16,7 @@ RID = "agent-s"
 @pytest.mark.parametrize("started", [False, True], ids=["never-started", "running"])
 def test_close_right_after_a_goal_ends_that_mission_as_interrupted(tcp_port: int, started: bool) -> None:
     with bus_pair(tcp_port) as (server, agent_bus):
-        lock = threading.Lock()
-        events: list[messages.MissionEvent] = []
-
-        def on_event(_rid: str, m: messages.WireMessage) -> None:
-            assert isinstance(m, messages.MissionEvent)
-            with lock:
-                events.append(m)
-
-        server.subscribe(keys.topic_key(RID, "events"), on_event)
+        log = EventLog(server, RID)
         node = AgentNode(agent_bus, SimSource(3), AgentOptions(robot_id=RID, rate_hz=0.0))
         if started:
             node.start()
@@ -36,13 +27,11 @@ def test_close_right_after_a_goal_ends_that_mission_as_interrupted(tcp_port: int
         node.close()
 
         def statuses() -> list[str]:
-            with lock:
-                return [e.status for e in events if e.mission_id == "m-s"]
+            return log.statuses("m-s")
 
         assert wait_until(lambda: statuses()[-1:] == ["interrupted"], 10.0), statuses()
         assert statuses().count("interrupted") == 1
         if not started:
             assert statuses() == ["interrupted"]  # it never began: no accepted/exploring events
-            with lock:
-                last = events[-1]
+            last = log.all()[-1]
             assert last.target == "Mug" and "before the mission started" in last.detail
