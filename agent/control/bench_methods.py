@@ -14,8 +14,9 @@ Options (``MethodContext.options``): ``perception_profile`` (default ``glip-like
 ``sim``; ``oracle`` for oracle-perception), ``validator`` (default ``sim``), ``planner`` (default ``fmm``),
 and ``--method-opt`` keys ``policy`` (esc|nearest), ``consistent_hits``, ``min_views``, ``fused_p_yes``,
 ``fallback_lethal_radius_m`` (``NavConfig.fallback_lethal_radius_m``; off by default),
-``candidate_pursuit_steps`` (``NavConfig.candidate_pursuit_steps``, default 80), and ``initiator.KEY`` /
-``validator.KEY`` for the perception backend's config (``initiator.model_path=DIR`` for the hf backends).
+``candidate_pursuit_steps`` (``NavConfig.candidate_pursuit_steps``, default 80), ``approach_known_free_m``
+(``NavConfig.approach_known_free_m``; off by default), and ``initiator.KEY`` / ``validator.KEY`` for the
+perception backend's config (``initiator.model_path=DIR`` for the hf backends).
 """
 
 from __future__ import annotations
@@ -67,6 +68,7 @@ OPTIONS = (
     "fused_p_yes",
     "fallback_lethal_radius_m",
     "candidate_pursuit_steps",
+    "approach_known_free_m",
 )
 """Every option the navigation methods read; any other key is refused (a typo would otherwise go unnoticed)."""
 
@@ -112,6 +114,10 @@ def check_options(o: dict[str, str], initiator: str = "sim", perception: str = "
     if "candidate_pursuit_steps" in o and _int_opt(o, "candidate_pursuit_steps", 80) < 1:
         raise ValueError(
             f"option candidate_pursuit_steps must be at least 1, got {o['candidate_pursuit_steps']!r}"
+        )
+    if "approach_known_free_m" in o and not 0 < _float_opt(o, "approach_known_free_m", 1.3) <= 3.0:
+        raise ValueError(
+            f"option approach_known_free_m must be in (0, 3] metres, got {o['approach_known_free_m']!r}"
         )
     check_backend_config("initiator", o.get("initiator", initiator), backend_options(o, "initiator."))
     v_opts = backend_options(o, "validator.")
@@ -168,6 +174,9 @@ class NavMethod:
         if "candidate_pursuit_steps" in o:
             n = _int_opt(o, "candidate_pursuit_steps", 80)
             self.nav.config = replace(self.nav.config, candidate_pursuit_steps=n)
+        if "approach_known_free_m" in o:
+            r = _float_opt(o, "approach_known_free_m", 1.3)
+            self.nav.config = replace(self.nav.config, approach_known_free_m=r)
         self.task: EpisodeTask | None = None
 
     def reset(self, task: EpisodeTask, frame: Frame) -> None:

@@ -33,6 +33,11 @@ class NavConfig:
     """Plan to within this of a candidate's position (the object itself sits on obstacle cells)."""
     candidate_tolerances_m: tuple[float, ...] = (0.8, 1.0, 1.3)
     """Wider tolerances tried in turn when no free cell lies within ``approach_tolerance_m``."""
+    approach_known_free_m: float | None = None
+    """Approach a candidate at the known-free cell nearest it within this distance, with the cost map's
+    lethal clearance (``agent.control.approach``), instead of planning to within ``approach_tolerance_m`` of
+    the candidate through unknown space; falls back to that when there is no such cell or it cannot be
+    reached. None (default): never (the published results were run without it)."""
     aim_distance_m: float = 2.5
     """Within this of a candidate, tilt the camera toward its height."""
     frontier_reached_m: float = 0.5

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from agent.control.approach import approach_point
 from agent.control.nav_types import NavConfig, NavGoal, Status, StepInfo
 from agent.control.path_follow import PathFollower
 from agent.control.stepping import tilt_toward, turn_toward
@@ -84,6 +85,7 @@ class Navigator:
         self._look_turns = 12 if c.look_around else 0
         self._exclusion_resets = 0
         self._viewpoint_side = 1
+        self._unreachable_stands: list[tuple[float, float]] = []
         self.info = StepInfo()
         tp = self.priors.get(target.category)
         objs = sorted(tp.objects.items(), key=lambda kv: -kv[1])[: c.prompt_objects]
@@ -289,7 +291,17 @@ class Navigator:
                     return act
             # a small turn and back gives the detector a new frame of the same view
             return Action.ROTATE_LEFT
-        if not travelling_to_viewpoint and (
+        stand = None if travelling_to_viewpoint else self._stand_point(cand)
+        if stand is not None:
+            g = self.goal
+            if (
+                g is None
+                or g.candidate is not cand
+                or g.kind != "candidate"
+                or math.dist(g.xy_m, stand) > 0.3
+            ):
+                self._set_goal(NavGoal("candidate", stand, 0.15, cand))
+        elif not travelling_to_viewpoint and (
             self.goal is None
             or self.goal.candidate is not cand
             or self.goal.kind != "candidate"
@@ -303,10 +315,25 @@ class Navigator:
             if travelling_to_viewpoint:
                 self.goal = None
                 return Action.ROTATE_LEFT
+            if stand is not None:
+                # that standing point cannot be reached: skip it from now on and try again next step
+                self._unreachable_stands.append(stand)
+                self.goal = None
+                return turn_toward(pose, cand.xy_m, c.step) or Action.ROTATE_LEFT
             self.candidates.drop(cand, "no path to it")
             self.goal = None
             return None
         return turn_toward(pose, cand.xy_m, c.step) or Action.ROTATE_LEFT
+
+    def _stand_point(self, cand: Candidate) -> tuple[float, float] | None:
+        """Where to stand to see ``cand`` (``NavConfig.approach_known_free_m``), or None: plan to it instead."""
+        c = self.config
+        if c.approach_known_free_m is None:
+            return None
+        assert self.map is not None
+        return approach_point(
+            self.map, cand.xy_m, c.approach_known_free_m, c.costmap.lethal_radius_m, self._unreachable_stands
+        )
 
     def _set_goal(self, goal: NavGoal) -> None:
         old = self.goal

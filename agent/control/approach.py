@@ -1,0 +1,61 @@
+"""Where to stand to look at a target candidate: the nearest known-free cell with room for the robot.
+
+A candidate's position is the median of its detected points, so it sits on the object, on obstacle cells. The
+default approach plans to any cell within ``NavConfig.approach_tolerance_m`` of it; with unknown space
+traversable, the nearest such cell is often *behind* the object (a sofa against a wall, a mug at the back of a
+counter), and the plan then leads around the house through unknown space. ``approach_point`` instead picks a
+cell the map already knows is free, with the planner's clearance, as close to the candidate as the map allows
+(``NavConfig.approach_known_free_m``, off by default).
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from agent.mapping import SemanticMap
+
+
+def approach_point(
+    m: SemanticMap,
+    xy_m: tuple[float, float],
+    radius_m: float,
+    clearance_m: float,
+    avoid_xy_m: list[tuple[float, float]] | None = None,
+    avoid_radius_m: float = 0.3,
+) -> tuple[float, float] | None:
+    """The centre (map frame, m) of the known-free cell nearest ``xy_m``, within ``radius_m`` of it, whose
+    distance to the nearest obstacle cell is more than ``clearance_m``; None if there is none.
+
+    Known free: explored or visited and not an obstacle. Cells within ``avoid_radius_m`` of a point of
+    ``avoid_xy_m`` (approach points that could not be reached) are skipped."""
+    res = m.res_m
+    h, w = m.shape
+    ci, cj = m.world_to_cell(*xy_m)
+    k = int(math.ceil(radius_m / res))
+    pad = int(math.ceil(clearance_m / res)) + 1
+    # the window around the candidate, padded so obstacles just outside it still count for clearance
+    i0, i1 = max(0, ci - k - pad), min(h, ci + k + pad + 1)
+    j0, j1 = max(0, cj - k - pad), min(w, cj + k + pad + 1)
+    if i0 >= i1 or j0 >= j1:
+        return None
+    obstacle = m.obstacle[i0:i1, j0:j1]
+    known = (m.explored[i0:i1, j0:j1] | m.visited[i0:i1, j0:j1]) & ~obstacle
+    if not known.any():
+        return None
+    # distance (cells) from each cell to the nearest obstacle cell of the window
+    clear_cells = cv2.distanceTransform((~obstacle).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    ii, jj = np.nonzero(known & (clear_cells * res > clearance_m))
+    if ii.size == 0:
+        return None
+    xs, ys = m.grid.cell_to_world(ii + i0, jj + j0)
+    d = np.hypot(xs - xy_m[0], ys - xy_m[1])
+    ok = d <= radius_m
+    for ax, ay in avoid_xy_m or ():
+        ok &= np.hypot(xs - ax, ys - ay) > avoid_radius_m
+    if not ok.any():
+        return None
+    best = int(np.argmin(np.where(ok, d, np.inf)))
+    return float(xs[best]), float(ys[best])
