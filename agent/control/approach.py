@@ -23,14 +23,11 @@ def approach_point(
     xy_m: tuple[float, float],
     radius_m: float,
     clearance_m: float,
-    avoid_xy_m: list[tuple[float, float]] | None = None,
-    avoid_radius_m: float = 0.3,
 ) -> tuple[float, float] | None:
     """The centre (map frame, m) of the known-free cell nearest ``xy_m``, within ``radius_m`` of it, whose
     distance to the nearest obstacle cell is more than ``clearance_m``; None if there is none.
 
-    Known free: explored or visited and not an obstacle. Cells within ``avoid_radius_m`` of a point of
-    ``avoid_xy_m`` (approach points that could not be reached) are skipped."""
+    Known free: explored or visited and not an obstacle."""
     res = m.res_m
     h, w = m.shape
     ci, cj = m.world_to_cell(*xy_m)
@@ -52,10 +49,7 @@ def approach_point(
         return None
     xs, ys = m.grid.cell_to_world(ii + i0, jj + j0)
     d = np.hypot(xs - xy_m[0], ys - xy_m[1])
-    ok = d <= radius_m
-    for ax, ay in avoid_xy_m or ():
-        ok &= np.hypot(xs - ax, ys - ay) > avoid_radius_m
-    if not ok.any():
+    best = int(np.argmin(d))
+    if d[best] > radius_m:
         return None
-    best = int(np.argmin(np.where(ok, d, np.inf)))
     return float(xs[best]), float(ys[best])

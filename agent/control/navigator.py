@@ -85,7 +85,6 @@ class Navigator:
         self._look_turns = 12 if c.look_around else 0
         self._exclusion_resets = 0
         self._viewpoint_side = 1
-        self._unreachable_stands: list[tuple[float, float]] = []
         self.info = StepInfo()
         tp = self.priors.get(target.category)
         objs = sorted(tp.objects.items(), key=lambda kv: -kv[1])[: c.prompt_objects]
@@ -316,8 +315,8 @@ class Navigator:
                 self.goal = None
                 return Action.ROTATE_LEFT
             if stand is not None:
-                # that standing point cannot be reached: skip it from now on and try again next step
-                self._unreachable_stands.append(stand)
+                # the known-free cells near it are cut off from the robot: approach it the default way
+                cand.stand_unreachable = True
                 self.goal = None
                 return turn_toward(pose, cand.xy_m, c.step) or Action.ROTATE_LEFT
             self.candidates.drop(cand, "no path to it")
@@ -328,12 +327,10 @@ class Navigator:
     def _stand_point(self, cand: Candidate) -> tuple[float, float] | None:
         """Where to stand to see ``cand`` (``NavConfig.approach_known_free_m``), or None: plan to it instead."""
         c = self.config
-        if c.approach_known_free_m is None:
+        if c.approach_known_free_m is None or cand.stand_unreachable:
             return None
         assert self.map is not None
-        return approach_point(
-            self.map, cand.xy_m, c.approach_known_free_m, c.costmap.lethal_radius_m, self._unreachable_stands
-        )
+        return approach_point(self.map, cand.xy_m, c.approach_known_free_m, c.costmap.lethal_radius_m)
 
     def _set_goal(self, goal: NavGoal) -> None:
         old = self.goal

@@ -56,6 +56,9 @@ class Candidate:
     """Steps it has been the navigation goal."""
     approach_steps: int = 0
     """Steps spent near it without confirming or stopping (bounded: the robot gives up)."""
+    stand_unreachable: bool = False
+    """No plan reached the known-free standing point chosen for it (``NavConfig.approach_known_free_m``):
+    approach it the default way from then on."""
 
 
 class CandidateSet:

@@ -1,0 +1,97 @@
+"""Where the navigator stands to look at a candidate (``approach_known_free_m``): in front of the object, on
+cells the map knows are free, not behind it in unknown space."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agent.bench import MethodContext
+from agent.control.approach import approach_point
+from agent.control.bench_methods import NavMethod, check_options
+from agent.control.nav_types import NavConfig, NavGoal, StepInfo
+from agent.control.path_follow import PathFollower
+from agent.geometry import Pose2D
+from agent.mapping import MapConfig, SemanticMap
+from agent.planning import get_planner
+
+LETHAL_M = NavConfig().costmap.lethal_radius_m
+SOFA = (1.5, 2.5, -1.0, 1.0)
+"""x0, x1, y0, y1 of a 1 m deep sofa standing against a 5 m wall at x = 2.55 m; the target lies near
+its back."""
+TARGET = (2.2, 0.0)
+
+
+def _sofa_room() -> SemanticMap:
+    """Known free space in front of the sofa (x < 1.5 m), the sofa and the wall as obstacles, and everything
+    beyond x = 2.6 m unknown, as a robot that has only seen the sofa's front would map it: unknown space
+    around the wall's ends leads behind it."""
+    m = SemanticMap(Pose2D(0.0, 0.0, 0.0), MapConfig(initial_size_m=10.0))
+    xs, ys = m.grid.cell_to_world(*np.mgrid[0 : m.shape[0], 0 : m.shape[1]])
+    x0, x1, y0, y1 = SOFA
+    sofa = (xs >= x0) & (xs <= x1) & (ys >= y0) & (ys <= y1)
+    wall = (np.abs(xs - 2.55) < 0.05) & (np.abs(ys) <= 2.5)
+    m.obstacle[sofa | wall] = True
+    m.explored[(xs < 2.6) & ~sofa] = True
+    m.mark_visited(Pose2D(0.0, 0.0, 0.0))
+    return m
+
+
+def _clearance_m(m: SemanticMap, xy: tuple[float, float]) -> float:
+    xs, ys = m.grid.cell_to_world(*np.nonzero(m.obstacle))
+    return float(np.hypot(xs - xy[0], ys - xy[1]).min())
+
+
+def test_the_standing_point_is_in_front_of_the_object_with_room_for_the_robot() -> None:
+    m = _sofa_room()
+    p = approach_point(m, TARGET, 1.3, LETHAL_M)
+    assert p is not None
+    assert p[0] < SOFA[0]  # in front of the sofa, on the robot's side
+    assert abs(p[1]) < 0.1  # straight in front of the target, the nearest place
+    i, j = m.world_to_cell(*p)
+    assert m.explored[i, j] and not m.obstacle[i, j]
+    clearance = _clearance_m(m, p)
+    assert LETHAL_M < clearance < LETHAL_M + 2 * m.res_m  # as close to the sofa as the margin allows
+    assert math.dist(p, TARGET) == pytest.approx(TARGET[0] - SOFA[0] + clearance, abs=m.res_m)
+
+
+def test_no_standing_point_when_nothing_known_free_is_in_range() -> None:
+    m = _sofa_room()
+    assert approach_point(m, TARGET, 0.6, LETHAL_M) is None  # the sofa's front is 0.7 m + margin away
+    assert approach_point(m, (8.0, 0.0), 1.3, LETHAL_M) is None  # all unknown there
+    assert approach_point(m, (40.0, 40.0), 1.3, LETHAL_M) is None  # off the map
+
+
+def test_the_plan_to_the_standing_point_stays_in_front_while_the_default_goes_behind() -> None:
+    """The default goal (any cell within 0.6 m of the target, unknown cells traversable) lies behind the
+    wall; the standing point is reached on known ground."""
+    m = _sofa_room()
+    start = Pose2D(0.0, 0.0, 0.0)
+    f = PathFollower(get_planner("fmm"), NavConfig())
+    f.reset(m.shape)
+    f.plan(m, NavGoal("candidate", TARGET, NavConfig().approach_tolerance_m), start, 0, StepInfo())
+    assert f.ok and f.path[-1, 0] > 2.55  # the default's end: behind the wall, through unknown space
+    p = approach_point(m, TARGET, 1.3, LETHAL_M)
+    assert p is not None
+    f.plan(m, NavGoal("candidate", p, 0.15), start, 0, StepInfo())
+    assert f.ok and math.dist(tuple(f.path[-1]), p) <= 0.15 + m.res_m
+    assert f.path[:, 0].max() < SOFA[0]
+
+
+def test_the_bench_option_is_checked_and_reaches_the_navigator() -> None:
+    def method(value: str) -> NavMethod:
+        return NavMethod(
+            MethodContext(seed=0, options={"approach_known_free_m": value}),
+            policy="nearest",
+            perception="initiator",
+            rule="single",
+            initiator="sim",
+        )
+
+    assert method("1.3").nav.config.approach_known_free_m == 1.3
+    assert NavConfig().approach_known_free_m is None  # off by default: the published results
+    for bad in ("0", "-1", "3.5", "nan", "near"):
+        with pytest.raises(ValueError, match="approach_known_free_m"):
+            check_options({"approach_known_free_m": bad}, perception="initiator", initiator="sim")
