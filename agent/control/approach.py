@@ -4,8 +4,9 @@ A candidate's position is the median of its detected points, so it sits on the o
 default approach plans to any cell within ``NavConfig.approach_tolerance_m`` of it; with unknown space
 traversable, the nearest such cell is often *behind* the object (a sofa against a wall, a mug at the back of a
 counter), and the plan then leads around the house through unknown space. ``approach_point`` instead picks a
-cell the map already knows is free, with the planner's clearance, as close to the candidate as the map allows
-(``NavConfig.approach_known_free_m``, off by default).
+cell the map already knows is free, with the planner's clearance, close to the candidate and on the robot's
+side of it (``NavConfig.approach_known_free_m``, off by default; only for confirmed candidates: unconfirmed
+ones keep the approach the validator's views were measured with).
 """
 
 from __future__ import annotations
@@ -23,11 +24,15 @@ def approach_point(
     xy_m: tuple[float, float],
     radius_m: float,
     clearance_m: float,
+    robot_xy_m: tuple[float, float] | None = None,
+    robot_weight: float = 0.5,
 ) -> tuple[float, float] | None:
-    """The centre (map frame, m) of the known-free cell nearest ``xy_m``, within ``radius_m`` of it, whose
-    distance to the nearest obstacle cell is more than ``clearance_m``; None if there is none.
+    """The centre (map frame, m) of a known-free cell within ``radius_m`` of ``xy_m`` whose distance to the
+    nearest obstacle cell is more than ``clearance_m``; None if there is none.
 
-    Known free: explored or visited and not an obstacle."""
+    Known free: explored or visited and not an obstacle. The cell minimises its distance to ``xy_m`` plus
+    ``robot_weight`` times its distance to ``robot_xy_m`` (when given): of two cells about as close to the
+    object, the one on the robot's side, not one seen over or past the object."""
     res = m.res_m
     h, w = m.shape
     ci, cj = m.world_to_cell(*xy_m)
@@ -49,7 +54,10 @@ def approach_point(
         return None
     xs, ys = m.grid.cell_to_world(ii + i0, jj + j0)
     d = np.hypot(xs - xy_m[0], ys - xy_m[1])
-    best = int(np.argmin(d))
-    if d[best] > radius_m:
+    score = np.where(d <= radius_m, d, np.inf)
+    if robot_xy_m is not None:
+        score = score + robot_weight * np.hypot(xs - robot_xy_m[0], ys - robot_xy_m[1])
+    best = int(np.argmin(score))
+    if not np.isfinite(score[best]):
         return None
     return float(xs[best]), float(ys[best])

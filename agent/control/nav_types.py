@@ -34,10 +34,10 @@ class NavConfig:
     candidate_tolerances_m: tuple[float, ...] = (0.8, 1.0, 1.3)
     """Wider tolerances tried in turn when no free cell lies within ``approach_tolerance_m``."""
     approach_known_free_m: float | None = None
-    """Approach a candidate at the known-free cell nearest it within this distance, with the cost map's
-    lethal clearance (``agent.control.approach``), instead of planning to within ``approach_tolerance_m`` of
-    the candidate through unknown space; falls back to that when there is no such cell, and for good once
-    a plan to it fails. At most ``stop_distance_m + 0.15`` keeps the robot's arrival there "near" the
+    """Approach a confirmed candidate at a known-free cell within this distance of it, on the robot's side,
+    with the cost map's lethal clearance (``agent.control.approach``), instead of planning to within
+    ``approach_tolerance_m`` of it through unknown space; falls back to that when there is no such cell, and
+    for good once a plan to it fails. At most ``stop_distance_m + 0.15`` keeps the robot's arrival there "near" the
     candidate (viewpoints, patience). None (default): never (the published results were run without it)."""
     aim_distance_m: float = 2.5
     """Within this of a candidate, tilt the camera toward its height."""

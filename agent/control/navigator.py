@@ -290,7 +290,7 @@ class Navigator:
                     return act
             # a small turn and back gives the detector a new frame of the same view
             return Action.ROTATE_LEFT
-        stand = None if travelling_to_viewpoint else self._stand_point(cand)
+        stand = None if travelling_to_viewpoint else self._stand_point(cand, pose)
         if stand is not None:
             g = self.goal
             if (
@@ -324,13 +324,16 @@ class Navigator:
             return None
         return turn_toward(pose, cand.xy_m, c.step) or Action.ROTATE_LEFT
 
-    def _stand_point(self, cand: Candidate) -> tuple[float, float] | None:
-        """Where to stand to see ``cand`` (``NavConfig.approach_known_free_m``), or None: plan to it instead."""
+    def _stand_point(self, cand: Candidate, pose: Pose2D) -> tuple[float, float] | None:
+        """Where to stand to see a confirmed ``cand`` (``NavConfig.approach_known_free_m``), or None: plan to
+        the candidate itself."""
         c = self.config
-        if c.approach_known_free_m is None or cand.stand_unreachable:
+        if c.approach_known_free_m is None or not cand.confirmed or cand.stand_unreachable:
             return None
         assert self.map is not None
-        return approach_point(self.map, cand.xy_m, c.approach_known_free_m, c.costmap.lethal_radius_m)
+        return approach_point(
+            self.map, cand.xy_m, c.approach_known_free_m, c.costmap.lethal_radius_m, (pose.x_m, pose.y_m)
+        )
 
     def _set_goal(self, goal: NavGoal) -> None:
         old = self.goal
