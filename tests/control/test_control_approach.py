@@ -12,10 +12,14 @@ from agent.bench import MethodContext
 from agent.control.approach import approach_point
 from agent.control.bench_methods import NavMethod, check_options
 from agent.control.nav_types import NavConfig, NavGoal, StepInfo
+from agent.control.navigator import Navigator
 from agent.control.path_follow import PathFollower
+from agent.control.targets import Candidate
 from agent.geometry import Pose2D
 from agent.mapping import MapConfig, SemanticMap
+from agent.perception import TargetSpec
 from agent.planning import get_planner
+from agent.policy import get_policy
 
 LETHAL_M = NavConfig().costmap.lethal_radius_m
 SOFA = (1.5, 2.5, -1.0, 1.0)
@@ -78,6 +82,48 @@ def test_the_plan_to_the_standing_point_stays_in_front_while_the_default_goes_be
     f.plan(m, NavGoal("candidate", p, 0.15), start, 0, StepInfo())
     assert f.ok and math.dist(tuple(f.path[-1]), p) <= 0.15 + m.res_m
     assert f.path[:, 0].max() < SOFA[0]
+
+
+def test_of_the_cells_around_an_object_in_the_open_the_robots_side_is_chosen() -> None:
+    """A 0.6 m table in an explored room: known-free cells lie all around it, equally close to its middle;
+    the standing point is the one facing the robot, not one the robot would have to walk around to."""
+    m = SemanticMap(Pose2D(0.0, 0.0, 0.0), MapConfig(initial_size_m=10.0))
+    xs, ys = m.grid.cell_to_world(*np.mgrid[0 : m.shape[0], 0 : m.shape[1]])
+    m.explored[:] = True
+    m.obstacle[(np.abs(xs - 2.0) <= 0.3) & (np.abs(ys) <= 0.3)] = True
+    for robot, side in (((0.0, 0.0), (-1, 0)), ((4.0, 0.0), (1, 0)), ((2.0, -2.0), (0, -1))):
+        p = approach_point(m, (2.0, 0.0), 1.0, LETHAL_M, robot)
+        assert p is not None
+        offset = np.array(p) - (2.0, 0.0)
+        assert np.dot(offset / np.linalg.norm(offset), side) > 0.9, (robot, p)
+        assert np.linalg.norm(offset) < 0.3 + LETHAL_M + 2 * m.res_m
+
+
+def _navigator_facing_the_sofa(confirmed: bool) -> tuple[Navigator, Candidate]:
+    config = NavConfig(approach_known_free_m=1.0, look_around=False)
+    nav = Navigator(get_policy("nearest"), get_planner("fmm"), config=config)
+    pose = Pose2D(-1.0, 0.0, 0.0)
+    nav.reset(TargetSpec("Laptop"), type("Frame", (), {"pose": pose})())
+    nav.map = _sofa_room()
+    nav.follower.reset(nav.map.shape)
+    cand = Candidate(0, TARGET, 0.5, 0.9, hits=3, confirmed=confirmed)
+    nav.candidates.items.append(cand)
+    return nav, cand
+
+
+def test_the_navigator_walks_to_the_standing_point_of_a_confirmed_candidate_only() -> None:
+    camera = type("Camera", (), {"tilt_rad": 0.0, "height_m": 1.2})()
+    frame = type("Frame", (), {"camera": camera})()
+    pose = Pose2D(-1.0, 0.0, 0.0)
+    nav, cand = _navigator_facing_the_sofa(confirmed=True)
+    act = nav._toward_candidate(cand, frame, pose, None, StepInfo())
+    assert act is not None and nav.goal is not None and nav.goal.candidate is cand
+    assert nav.goal.xy_m == approach_point(nav.map, TARGET, 1.0, LETHAL_M, (pose.x_m, pose.y_m))
+    assert nav.follower.ok and nav.follower.path[:, 0].max() < SOFA[0]  # in front, on known ground
+    # an unconfirmed candidate keeps the default approach (the validator's views were measured with it)
+    nav, cand = _navigator_facing_the_sofa(confirmed=False)
+    nav._toward_candidate(cand, frame, pose, None, StepInfo())
+    assert nav.goal is not None and nav.goal.xy_m == TARGET  # the candidate itself, with a tolerance
 
 
 def test_the_bench_option_is_checked_and_reaches_the_navigator() -> None:
