@@ -18,6 +18,9 @@ import numpy as np
 
 from agent.mapping import SemanticMap
 
+FACING_COS = 0.5
+"""Cells within 60 degrees of the object-to-robot direction count as the robot's side."""
+
 
 def approach_point(
     m: SemanticMap,
@@ -25,14 +28,14 @@ def approach_point(
     radius_m: float,
     clearance_m: float,
     robot_xy_m: tuple[float, float] | None = None,
-    robot_weight: float = 0.5,
 ) -> tuple[float, float] | None:
     """The centre (map frame, m) of a known-free cell within ``radius_m`` of ``xy_m`` whose distance to the
     nearest obstacle cell is more than ``clearance_m``; None if there is none.
 
-    Known free: explored or visited and not an obstacle. The cell minimises its distance to ``xy_m`` plus
-    ``robot_weight`` times its distance to ``robot_xy_m`` (when given): of two cells about as close to the
-    object, the one on the robot's side, not one seen over or past the object."""
+    Known free: explored or visited and not an obstacle. The cell is the one nearest ``xy_m`` among those on
+    the robot's side of it (within 60 degrees of the direction to ``robot_xy_m``, when given and when there
+    are any), not one seen over or past the object. The robot's distance is no part of the choice: any pull toward the robot
+    would put the point at the edge of ``radius_m``, too far to stop."""
     res = m.res_m
     h, w = m.shape
     ci, cj = m.world_to_cell(*xy_m)
@@ -54,10 +57,14 @@ def approach_point(
         return None
     xs, ys = m.grid.cell_to_world(ii + i0, jj + j0)
     d = np.hypot(xs - xy_m[0], ys - xy_m[1])
-    score = np.where(d <= radius_m, d, np.inf)
+    ok = d <= radius_m
     if robot_xy_m is not None:
-        score = score + robot_weight * np.hypot(xs - robot_xy_m[0], ys - robot_xy_m[1])
-    best = int(np.argmin(score))
-    if not np.isfinite(score[best]):
+        rx, ry = robot_xy_m[0] - xy_m[0], robot_xy_m[1] - xy_m[1]
+        cos = ((xs - xy_m[0]) * rx + (ys - xy_m[1]) * ry) / np.maximum(d * math.hypot(rx, ry), 1e-9)
+        facing = ok & (cos >= FACING_COS)
+        if facing.any():
+            ok = facing
+    if not ok.any():
         return None
+    best = int(np.argmin(np.where(ok, d, np.inf)))
     return float(xs[best]), float(ys[best])
