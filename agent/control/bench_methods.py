@@ -115,10 +115,8 @@ def check_options(o: dict[str, str], initiator: str = "sim", perception: str = "
         raise ValueError(
             f"option candidate_pursuit_steps must be at least 1, got {o['candidate_pursuit_steps']!r}"
         )
-    if "approach_known_free_m" in o and not 0 < _float_opt(o, "approach_known_free_m", 1.3) <= 3.0:
-        raise ValueError(
-            f"option approach_known_free_m must be in (0, 3] metres, got {o['approach_known_free_m']!r}"
-        )
+    if "approach_known_free_m" in o:  # NavConfig checks the range
+        NavConfig(approach_known_free_m=_float_opt(o, "approach_known_free_m", 1.0))
     check_backend_config("initiator", o.get("initiator", initiator), backend_options(o, "initiator."))
     v_opts = backend_options(o, "validator.")
     if perception == "doubly-right":
@@ -175,7 +173,7 @@ class NavMethod:
             n = _int_opt(o, "candidate_pursuit_steps", 80)
             self.nav.config = replace(self.nav.config, candidate_pursuit_steps=n)
         if "approach_known_free_m" in o:
-            r = _float_opt(o, "approach_known_free_m", 1.3)
+            r = _float_opt(o, "approach_known_free_m", 1.0)
             self.nav.config = replace(self.nav.config, approach_known_free_m=r)
         self.task: EpisodeTask | None = None
 

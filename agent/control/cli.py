@@ -4,6 +4,7 @@ drnav agent --robot ID --sim [--seed S] [--initiator sim] [--validator sim|none]
             [--perception-profile P] [--rate X] [--max-steps N] [--connect tcp/127.0.0.1:7447]
             [--listen tcp/127.0.0.1:0] [--zenoh-config FILE] [--world-priors default|shuffled]
             [--initiator-opt K=V] [--validator-opt K=V] [--fallback-lethal-radius M]
+            [--approach-known-free M]
 
 SIGTERM or SIGINT shut it down cleanly: a running mission ends as interrupted, the liveliness token is
 dropped and the Zenoh session closed.
@@ -68,6 +69,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--fallback-lethal-radius", type=float, default=None, metavar="M",
         help="when no path exists with the 0.22 m obstacle margin, retry with this one, e.g. 0.18 (default off)",
     )  # fmt: skip
+    parser.add_argument(
+        "--approach-known-free", type=float, default=None, metavar="M",
+        help="approach a confirmed target at a known-free cell within M metres of it, e.g. 1.0 (default off)",
+    )  # fmt: skip
     parser.add_argument("--zenoh-config", help="Zenoh JSON5 config file (routers, TLS, access control)")
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
 
@@ -89,9 +94,16 @@ def key_values(flag: str, items: list[str]) -> dict[str, str]:
 def nav_config(args: argparse.Namespace) -> NavConfig:
     """The navigator's config from the command line; ValueError with the flag's name when a value is out of range."""
     try:
-        return NavConfig(fallback_lethal_radius_m=args.fallback_lethal_radius)
+        NavConfig(fallback_lethal_radius_m=args.fallback_lethal_radius)
     except ValueError as e:
         raise ValueError(f"--fallback-lethal-radius: {e}") from None
+    try:
+        NavConfig(approach_known_free_m=args.approach_known_free)
+    except ValueError as e:
+        raise ValueError(f"--approach-known-free: {e}") from None
+    return NavConfig(
+        fallback_lethal_radius_m=args.fallback_lethal_radius, approach_known_free_m=args.approach_known_free
+    )
 
 
 def _fail(msg: str) -> int:

@@ -77,6 +77,9 @@ class NavConfig:
         r, wide = self.fallback_lethal_radius_m, self.costmap.lethal_radius_m
         if r is not None and not 0.0 < r < wide:  # NaN fails too
             raise ValueError(f"fallback_lethal_radius_m must be between 0 and {wide} m, got {r}")
+        a = self.approach_known_free_m
+        if a is not None and not 0.0 < a <= 3.0:
+            raise ValueError(f"approach_known_free_m must be in (0, 3] m, got {a}")
 
     step: StepConfig = field(default_factory=StepConfig)
 

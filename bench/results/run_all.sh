@@ -39,6 +39,13 @@ stream_a() {
     stage $B --suite robothor --method $m --method-opt candidate_pursuit_steps=200 --episodes 200 \
       --out $R/option-pursuit/$m
   done
+  # a known-free standing point for confirmed candidates (docs/agent.md), against the same episodes
+  for m in oracle-perception doubly-right; do
+    stage $B --suite robothor --method $m --method-opt approach_known_free_m=1.0 --episodes 200 \
+      --out $R/option-approach/$m
+    stage $B --suite robothor --method $m --method-opt approach_known_free_m=1.0 \
+      --method-opt candidate_pursuit_steps=200 --episodes 200 --out $R/option-approach-pursuit/$m
+  done
 }
 stream_b() {
   for n in 25 50 75 100; do pasture "uncommon appearance appearance-distract spatial spatial-distract" $n; done

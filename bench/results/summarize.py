@@ -277,28 +277,27 @@ else:
             f"without, {bumps[1]} with."
         )
 
-print(
-    "\n### Option: a longer pursuit budget for target candidates (RoboTHOR-style, the same episodes as the main "
-    "runs)\n"
-)
-PU_METHODS = [m for m in METHODS if load(f"option-pursuit/{m}")]
-if not PU_METHODS:
-    print("Not run yet in this snapshot (`--method-opt candidate_pursuit_steps=200`, docs/agent.md).")
-else:
+
+def option_table(title, run_dir, column, base_label, opt_label, how_to_run):
+    """An off-by-default option against the main runs on the same episodes: the table and paired outcomes."""
+    print(f"\n### Option: {title} (RoboTHOR-style, the same episodes as the main runs)\n")
+    methods = [m for m in METHODS if load(f"{run_dir}/{m}")]
+    if not methods:
+        print(f"Not run yet in this snapshot ({how_to_run}).")
+        return
     print(
-        "| method | pursuit budget | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n"
-        "|---|---|---:|---|---|---:|"
+        f"| method | {column} | episodes | SR % (95% CI) | SPL % (95% CI) | mean steps |\n|---|---|---:|---|---|---:|"
     )
-    for m in PU_METHODS:
-        n_pu = load(f"option-pursuit/{m}")["episodes"]
-        for label, p in [("80 steps (main run)", f"robothor/{m}"), ("200 steps", f"option-pursuit/{m}")]:
-            row = subset(p, n_pu)
+    for m in methods:
+        n = load(f"{run_dir}/{m}")["episodes"]
+        for label, p in [(base_label, f"robothor/{m}"), (opt_label, f"{run_dir}/{m}")]:
+            row = subset(p, n)
             if row:
                 print(f"| `{m}` | {label} | {row} |")
     print()
-    for m in PU_METHODS:
-        n_pu = load(f"option-pursuit/{m}")["episodes"]
-        base, opt = outcomes(f"robothor/{m}", n_pu), outcomes(f"option-pursuit/{m}", n_pu)
+    for m in methods:
+        n = load(f"{run_dir}/{m}")["episodes"]
+        base, opt = outcomes(f"robothor/{m}", n), outcomes(f"{run_dir}/{m}", n)
         both = sorted(set(base) & set(opt))
         gained = sum(opt[i] and not base[i] for i in both)
         lost = sum(base[i] and not opt[i] for i in both)
@@ -306,3 +305,29 @@ else:
             f"- `{m}`, the same {len(both)} episodes: {gained} turned into successes and {lost} into failures "
             f"(exact McNemar p = {mcnemar_p(gained, lost):.3g})."
         )
+
+
+option_table(
+    "a longer pursuit budget for target candidates",
+    "option-pursuit",
+    "pursuit budget",
+    "80 steps (main run)",
+    "200 steps",
+    "`--method-opt candidate_pursuit_steps=200`, docs/agent.md",
+)
+option_table(
+    "a known-free standing point for confirmed candidates",
+    "option-approach",
+    "approach",
+    "within 0.6 m of the candidate (main run)",
+    "known-free cell within 1.0 m",
+    "`--method-opt approach_known_free_m=1.0`, docs/agent.md",
+)
+option_table(
+    "the standing point and a 200-step pursuit budget together",
+    "option-approach-pursuit",
+    "options",
+    "neither (main run)",
+    "both",
+    "`--method-opt approach_known_free_m=1.0 --method-opt candidate_pursuit_steps=200`",
+)

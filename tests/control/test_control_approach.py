@@ -3,7 +3,11 @@ cells the map knows are free, not behind it in unknown space."""
 
 from __future__ import annotations
 
+import argparse
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +15,7 @@ import pytest
 from agent.bench import MethodContext
 from agent.control.approach import approach_point
 from agent.control.bench_methods import NavMethod, check_options
+from agent.control.cli import add_arguments, nav_config
 from agent.control.nav_types import NavConfig, NavGoal, StepInfo
 from agent.control.navigator import Navigator
 from agent.control.path_follow import PathFollower
@@ -141,3 +146,19 @@ def test_the_bench_option_is_checked_and_reaches_the_navigator() -> None:
     for bad in ("0", "-1", "3.5", "nan", "near"):
         with pytest.raises(ValueError, match="approach_known_free_m"):
             check_options({"approach_known_free_m": bad}, perception="initiator", initiator="sim")
+
+
+def test_drnav_agent_takes_the_option_and_refuses_a_bad_value() -> None:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    on = nav_config(parser.parse_args(["--robot", "r0", "--sim", "--approach-known-free", "1.0"]))
+    assert on.approach_known_free_m == 1.0 and on.fallback_lethal_radius_m is None
+    assert nav_config(parser.parse_args(["--robot", "r0", "--sim"])).approach_known_free_m is None
+    r = subprocess.run(
+        [sys.executable, "-m", "drnav_cli", "agent", "--sim", "--robot", "r0", "--approach-known-free", "0"],
+        cwd=Path(__file__).resolve().parents[2],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--approach-known-free" in r.stderr, r.stderr
