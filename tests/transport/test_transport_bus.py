@@ -46,6 +46,31 @@ def test_every_topic_message_round_trips_through_the_bus(tcp_port: int) -> None:
     assert server.stats.delivered == len(sent) and server.stats.dropped_decode == 0
 
 
+def test_counts_stay_exact_across_subscriptions_bad_payloads_and_a_closed_subscription(tcp_port: int) -> None:
+    """Each subscription counts what it receives and delivers; a closed one's counts stay in the totals."""
+    a: list[messages.WireMessage] = []
+    b: list[messages.WireMessage] = []
+    state = messages.RobotState(x_m=1.0, y_m=2.0, yaw_rad=0.0)
+    with bus_pair(tcp_port) as (server, agent):
+        first = server.subscribe("drnav/sim-0/state", lambda rid, m: a.append(m), history=False)
+        server.subscribe("drnav/*/state", lambda rid, m: b.append(m), history=False)
+        wait_matched(agent, "drnav/sim-0/state")
+        for _ in range(5):
+            agent.publish("sim-0", state)
+        agent._session.put("drnav/sim-0/state", b"not a frame")  # received by both, delivered by neither
+        assert wait_until(lambda: len(a) == 5 and len(b) == 5 and server.stats.dropped_decode == 2, 5.0)
+        first.close()
+        agent.publish("sim-0", state)
+        assert wait_until(lambda: len(b) == 6, 5.0)
+        stats = server.stats
+        key = stats.per_key["drnav/sim-0/state"]
+        assert (stats.received, stats.delivered, stats.dropped_decode) == (13, 11, 2)
+        assert (key.received, key.delivered, key.dropped_decode) == (13, 11, 2)
+        assert stats.decode_reasons == {"not_frame": 2}
+    after = server.stats  # the bus closed: every subscription's counts were kept once
+    assert (after.received, after.delivered) == (13, 11) and len(a) == 5
+
+
 def test_every_queryable_round_trips(tcp_port: int) -> None:
     samples = {type(m): m for m in sample_messages()}
     seen: list[messages.WireMessage] = []
