@@ -7,7 +7,9 @@
 
 Measures
 - RobotState round trip (publish -> peer's subscription -> peer re-publishes -> our subscription), and the same
-  bytes through a raw Zenoh put/subscriber echo; p50/p99, one way = round trip / 2.
+  bytes through a raw Zenoh put/subscriber echo; p50/p99, one way = round trip / 2. Then, in a loop of its own
+  against its own raw series, the raw echo plus only the codec (encode, peer decode + re-encode, decode), no
+  bus: the floor of any bus whose messages are validated pydantic models.
 - Request/reply (``bus.request`` against a raw ``session.get`` with the same payloads).
 - MapUpdate keyframes and tile deltas for 480x480 and 2000x2000 grids: bytes, encode time, end-to-end latency
   (encode, send, peer decodes the PNG tiles into its grid, peer acks), and the raw Zenoh round trip of the same
@@ -100,8 +102,18 @@ def child(port: int, cpu: int | None) -> int:
         bus.subscribe(f"drnav/{A}/map", on_map, queue_size=1024, history=False)
         bus.serve(B, "estop", lambda req: messages.EStopReply(estop=req.engage))
         pong = raw.declare_publisher(f"{RAW}/pong", **state_qos())
+        cpong = raw.declare_publisher(f"{RAW}/cpong", **state_qos())
+        encode, decode = codec.encode, codec.decode
+
+        def codec_echo(s) -> None:
+            # the codec floor: decode and re-encode as the bus must, with none of its bookkeeping
+            msg = decode(s.payload.to_bytes())
+            msg.seq, msg.robot_id = 2, B
+            cpong.put(encode(msg))
+
         subs = [
             raw.declare_subscriber(f"{RAW}/ping", lambda s: pong.put(s.payload.to_bytes())),
+            raw.declare_subscriber(f"{RAW}/cping", codec_echo),
             raw.declare_subscriber(f"{RAW}/map", lambda s: pong.put(b"ack")),
         ]
         reply_bytes = codec.encode(messages.EStopReply(estop=True, robot_id=B, seq=1))
@@ -138,8 +150,13 @@ class Echo:
         bus.subscribe(
             f"drnav/{B}/events", lambda rid, m: self.acks.put((time.perf_counter(), m)), history=False
         )
+        self.codec: queue.Queue = queue.Queue()
         self._sub = bus._session.declare_subscriber(
             f"{RAW}/pong", lambda s: self.raw.put(time.perf_counter())
+        )
+        decode = codec.decode
+        self._csub = bus._session.declare_subscriber(
+            f"{RAW}/cpong", lambda s: (decode(s.payload.to_bytes()), self.codec.put(time.perf_counter()))
         )
 
 
@@ -148,6 +165,7 @@ def bench_state(bus: Bus, echo: Echo, n: int) -> dict:
                                 mission_status="exploring", step=42, status_text="heading to frontier 2")  # fmt: skip
     payload = codec.encode(state.model_copy(update={"robot_id": A, "seq": 1}))
     ping = bus._session.declare_publisher(f"{RAW}/ping", **state_qos())
+    cping = bus._session.declare_publisher(f"{RAW}/cping", **state_qos())
     drnav_rtt, raw_rtt = [], []
     for i in range(n + 50):  # interleaved, so both see the same machine load; the first 50 warm up
         t0 = time.perf_counter()
@@ -159,7 +177,26 @@ def bench_state(bus: Bus, echo: Echo, n: int) -> dict:
         if i >= 50:
             drnav_rtt.append((t1 - t0) * 1e6)
             raw_rtt.append((t3 - t2) * 1e6)
-    return {"bytes": len(payload), "drnav_rtt_us": pct(drnav_rtt), "raw_rtt_us": pct(raw_rtt)}
+    # The codec floor in a loop of its own, with its own raw baseline: interleaved with the bus it would warm
+    # the codec's code for the bus's next round trip and flatter the bus.
+    codec_rtt, raw2_rtt = [], []
+    for i in range(n + 50):
+        t0 = time.perf_counter()
+        cping.put(codec.encode(state))  # what publish() must do at least: serialise
+        t1 = echo.codec.get(timeout=5.0)
+        t2 = time.perf_counter()
+        ping.put(payload)
+        t3 = echo.raw.get(timeout=5.0)
+        if i >= 50:
+            codec_rtt.append((t1 - t0) * 1e6)
+            raw2_rtt.append((t3 - t2) * 1e6)
+    return {
+        "bytes": len(payload),
+        "drnav_rtt_us": pct(drnav_rtt),
+        "raw_rtt_us": pct(raw_rtt),
+        "raw_codec_rtt_us": pct(codec_rtt),
+        "raw_codec_baseline_rtt_us": pct(raw2_rtt),
+    }
 
 
 def bench_request(bus: Bus, n: int) -> dict:
@@ -538,6 +575,10 @@ def report(r: dict) -> None:
             print(f"| {name} {p} | {a:.0f} µs | {b:.0f} µs | {a / b:.2f}× |")
     a, b = s["drnav_rtt_us"]["p50"] / 2, s["raw_rtt_us"]["p50"] / 2
     print(f"| RobotState one way p50 (RTT/2), {s['bytes']} B | {a:.0f} µs | {b:.0f} µs | {a / b:.2f}× |")
+    if "raw_codec_rtt_us" in s:  # the floor: raw Zenoh plus only the codec's encode and decode at every hop
+        for p in ("p50", "p99"):
+            a, b = s["raw_codec_rtt_us"][p], s["raw_codec_baseline_rtt_us"][p]
+            print(f"| raw zenoh + codec only (no bus) {p} | {a:.0f} µs | {b:.0f} µs | {a / b:.2f}× |")
     print(
         "\n| map update | bytes | tiles | encode | publish to peer callback | peer decode+apply "
         "| end to end, acked | bus part of it | raw zenoh RTT, same bytes |"
