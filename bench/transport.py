@@ -29,6 +29,7 @@ import subprocess
 import sys
 import time
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -166,30 +167,23 @@ def bench_state(bus: Bus, echo: Echo, n: int) -> dict:
     payload = codec.encode(state.model_copy(update={"robot_id": A, "seq": 1}))
     ping = bus._session.declare_publisher(f"{RAW}/ping", **state_qos())
     cping = bus._session.declare_publisher(f"{RAW}/cping", **state_qos())
-    drnav_rtt, raw_rtt = [], []
-    for i in range(n + 50):  # interleaved, so both see the same machine load; the first 50 warm up
-        t0 = time.perf_counter()
+
+    def via_bus() -> float:
         bus.publish(A, state)
-        t1 = echo.states.get(timeout=5.0)
-        t2 = time.perf_counter()
+        return echo.states.get(timeout=5.0)
+
+    def raw() -> float:
         ping.put(payload)
-        t3 = echo.raw.get(timeout=5.0)
-        if i >= 50:
-            drnav_rtt.append((t1 - t0) * 1e6)
-            raw_rtt.append((t3 - t2) * 1e6)
+        return echo.raw.get(timeout=5.0)
+
+    def codec_only() -> float:
+        cping.put(codec.encode(state))  # what publish() must do at least: serialise
+        return echo.codec.get(timeout=5.0)
+
+    drnav_rtt, raw_rtt = paired_rtts_us(n, via_bus, raw)
     # The codec floor in a loop of its own, with its own raw baseline: interleaved with the bus it would warm
     # the codec's code for the bus's next round trip and flatter the bus.
-    codec_rtt, raw2_rtt = [], []
-    for i in range(n + 50):
-        t0 = time.perf_counter()
-        cping.put(codec.encode(state))  # what publish() must do at least: serialise
-        t1 = echo.codec.get(timeout=5.0)
-        t2 = time.perf_counter()
-        ping.put(payload)
-        t3 = echo.raw.get(timeout=5.0)
-        if i >= 50:
-            codec_rtt.append((t1 - t0) * 1e6)
-            raw2_rtt.append((t3 - t2) * 1e6)
+    codec_rtt, raw2_rtt = paired_rtts_us(n, codec_only, raw)
     return {
         "bytes": len(payload),
         "drnav_rtt_us": pct(drnav_rtt),
@@ -197,6 +191,23 @@ def bench_state(bus: Bus, echo: Echo, n: int) -> dict:
         "raw_codec_rtt_us": pct(codec_rtt),
         "raw_codec_baseline_rtt_us": pct(raw2_rtt),
     }
+
+
+def paired_rtts_us(
+    n: int, first: Callable[[], float], second: Callable[[], float], warmup: int = 50
+) -> tuple[list[float], list[float]]:
+    """Round trips of two kinds, alternated so both see the same machine load; each callable sends and returns
+    the ``perf_counter`` stamp of the answer's arrival. The first ``warmup`` pairs are not kept."""
+    a, b = [], []
+    for i in range(n + warmup):
+        t0 = time.perf_counter()
+        t1 = first()
+        t2 = time.perf_counter()
+        t3 = second()
+        if i >= warmup:
+            a.append((t1 - t0) * 1e6)
+            b.append((t3 - t2) * 1e6)
+    return a, b
 
 
 def bench_request(bus: Bus, n: int) -> dict:

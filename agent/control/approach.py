@@ -20,6 +20,11 @@ from agent.mapping import SemanticMap
 
 FACING_COS = 0.5
 """Cells within 60 degrees of the object-to-robot direction count as the robot's side."""
+STAND_TOLERANCE_M = 0.15
+"""Planner goal tolerance at the standing point: the cell was chosen, so arrive at it (about 3 cells)."""
+MOVE_STAND_M = 0.3
+"""Re-aim the goal when the standing point moves more than this as the map grows (less would replan for
+every cell-sized shift)."""
 
 
 def approach_point(
@@ -34,8 +39,8 @@ def approach_point(
 
     Known free: explored or visited and not an obstacle. The cell is the one nearest ``xy_m`` among those on
     the robot's side of it (within 60 degrees of the direction to ``robot_xy_m``, when given and when there
-    are any), not one seen over or past the object. The robot's distance is no part of the choice: any pull toward the robot
-    would put the point at the edge of ``radius_m``, too far to stop."""
+    are any), not one seen over or past the object. The robot's distance is no part of the choice: any pull
+    toward the robot would put the point at the edge of ``radius_m``, too far to stop."""
     res = m.res_m
     h, w = m.shape
     ci, cj = m.world_to_cell(*xy_m)

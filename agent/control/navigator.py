@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from agent.control.approach import approach_point
+from agent.control.approach import MOVE_STAND_M, STAND_TOLERANCE_M, approach_point
 from agent.control.nav_types import NavConfig, NavGoal, Status, StepInfo
 from agent.control.path_follow import PathFollower
 from agent.control.stepping import tilt_toward, turn_toward
@@ -297,9 +297,9 @@ class Navigator:
                 g is None
                 or g.candidate is not cand
                 or g.kind != "candidate"
-                or math.dist(g.xy_m, stand) > 0.3
+                or math.dist(g.xy_m, stand) > MOVE_STAND_M
             ):
-                self._set_goal(NavGoal("candidate", stand, 0.15, cand))
+                self._set_goal(NavGoal("candidate", stand, STAND_TOLERANCE_M, cand))
         elif not travelling_to_viewpoint and (
             self.goal is None
             or self.goal.candidate is not cand

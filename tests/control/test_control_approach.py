@@ -12,9 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agent.bench import MethodContext
 from agent.control.approach import approach_point
-from agent.control.bench_methods import NavMethod, check_options
+from agent.control.bench_methods import check_options
 from agent.control.cli import add_arguments, nav_config
 from agent.control.nav_types import NavConfig, NavGoal, StepInfo
 from agent.control.navigator import Navigator
@@ -25,6 +24,7 @@ from agent.mapping import MapConfig, SemanticMap
 from agent.perception import TargetSpec
 from agent.planning import get_planner
 from agent.policy import get_policy
+from tests.control._methods import nav_method
 
 LETHAL_M = NavConfig().costmap.lethal_radius_m
 SOFA = (1.5, 2.5, -1.0, 1.0)
@@ -132,16 +132,7 @@ def test_the_navigator_walks_to_the_standing_point_of_a_confirmed_candidate_only
 
 
 def test_the_bench_option_is_checked_and_reaches_the_navigator() -> None:
-    def method(value: str) -> NavMethod:
-        return NavMethod(
-            MethodContext(seed=0, options={"approach_known_free_m": value}),
-            policy="nearest",
-            perception="initiator",
-            rule="single",
-            initiator="sim",
-        )
-
-    assert method("1.3").nav.config.approach_known_free_m == 1.3
+    assert nav_method(approach_known_free_m="1.3").nav.config.approach_known_free_m == 1.3
     assert NavConfig().approach_known_free_m is None  # off by default: the published results
     for bad in ("0", "-1", "3.5", "nan", "near"):
         with pytest.raises(ValueError, match="approach_known_free_m"):

@@ -10,14 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agent.bench import MethodContext
-from agent.control.bench_methods import NavMethod, check_options
+from agent.control.bench_methods import check_options
 from agent.control.cli import add_arguments, nav_config
 from agent.control.nav_types import NavConfig, NavGoal, StepInfo
 from agent.control.path_follow import PathFollower, densify
 from agent.geometry import Pose2D
 from agent.mapping import MapConfig, SemanticMap
 from agent.planning import get_planner
+from tests.control._methods import nav_method
 
 GAP_M = 0.5
 """Door width: open to a 0.18 m lethal band (two cells left at 5 cm), closed by the default 0.22 m one."""
@@ -64,23 +64,10 @@ def test_the_fallback_plans_through_the_gap_and_only_when_needed() -> None:
 
 
 def test_the_bench_option_is_checked_and_reaches_the_navigator() -> None:
-    m = NavMethod(
-        MethodContext(seed=0, options={"fallback_lethal_radius_m": "0.18"}),
-        policy="nearest",
-        perception="initiator",
-        rule="single",
-        initiator="sim",
-    )
-    assert m.nav.config.fallback_lethal_radius_m == 0.18
+    assert nav_method(fallback_lethal_radius_m="0.18").nav.config.fallback_lethal_radius_m == 0.18
     for bad in ("0.3", "0", "wide"):
         with pytest.raises(ValueError, match="fallback_lethal_radius_m"):
-            NavMethod(
-                MethodContext(seed=0, options={"fallback_lethal_radius_m": bad}),
-                policy="nearest",
-                perception="initiator",
-                rule="single",
-                initiator="sim",
-            )
+            nav_method(fallback_lethal_radius_m=bad)
 
 
 def test_drnav_agent_takes_the_option_and_refuses_a_bad_value() -> None:
@@ -112,26 +99,8 @@ def test_drnav_agent_takes_the_option_and_refuses_a_bad_value() -> None:
 
 
 def test_the_pursuit_budget_option_is_checked_and_reaches_the_navigator() -> None:
-    def method(value: str) -> NavMethod:
-        return NavMethod(
-            MethodContext(seed=0, options={"candidate_pursuit_steps": value}),
-            policy="nearest",
-            perception="initiator",
-            rule="single",
-            initiator="sim",
-        )
-
-    assert method("200").nav.config.candidate_pursuit_steps == 200
-    assert (
-        NavMethod(
-            MethodContext(seed=0, options={}),
-            policy="nearest",
-            perception="initiator",
-            rule="single",
-            initiator="sim",
-        ).nav.config.candidate_pursuit_steps
-        == 80
-    )
+    assert nav_method(candidate_pursuit_steps="200").nav.config.candidate_pursuit_steps == 200
+    assert nav_method().nav.config.candidate_pursuit_steps == 80
     for bad in ("0", "-5", "many"):
         with pytest.raises(ValueError, match="candidate_pursuit_steps"):
             check_options({"candidate_pursuit_steps": bad}, perception="initiator", initiator="sim")
