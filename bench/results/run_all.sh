@@ -40,9 +40,11 @@ stream_a() {
       --out $R/option-pursuit/$m
   done
   # a known-free standing point for confirmed candidates (docs/agent.md), against the same episodes
-  for m in oracle-perception doubly-right; do
+  for m in $M; do
     stage $B --suite robothor --method $m --method-opt approach_known_free_m=1.0 --episodes 200 \
       --out $R/option-approach/$m
+  done
+  for m in oracle-perception doubly-right esc; do
     stage $B --suite robothor --method $m --method-opt approach_known_free_m=1.0 \
       --method-opt candidate_pursuit_steps=200 --episodes 200 --out $R/option-approach-pursuit/$m
   done
