@@ -93,17 +93,16 @@ def key_values(flag: str, items: list[str]) -> dict[str, str]:
 
 def nav_config(args: argparse.Namespace) -> NavConfig:
     """The navigator's config from the command line; ValueError with the flag's name when a value is out of range."""
-    try:
-        NavConfig(fallback_lethal_radius_m=args.fallback_lethal_radius)
-    except ValueError as e:
-        raise ValueError(f"--fallback-lethal-radius: {e}") from None
-    try:
-        NavConfig(approach_known_free_m=args.approach_known_free)
-    except ValueError as e:
-        raise ValueError(f"--approach-known-free: {e}") from None
-    return NavConfig(
-        fallback_lethal_radius_m=args.fallback_lethal_radius, approach_known_free_m=args.approach_known_free
-    )
+    fields = {
+        "fallback_lethal_radius_m": ("--fallback-lethal-radius", args.fallback_lethal_radius),
+        "approach_known_free_m": ("--approach-known-free", args.approach_known_free),
+    }
+    for name, (flag, value) in fields.items():  # one at a time, so the error names its flag
+        try:
+            NavConfig(**{name: value})
+        except ValueError as e:
+            raise ValueError(f"{flag}: {e}") from None
+    return NavConfig(**{name: value for name, (_flag, value) in fields.items()})
 
 
 def _fail(msg: str) -> int:
