@@ -15,7 +15,8 @@ Options (``MethodContext.options``): ``perception_profile`` (default ``glip-like
 and ``--method-opt`` keys ``policy`` (esc|nearest), ``consistent_hits``, ``min_views``, ``fused_p_yes``,
 ``fallback_lethal_radius_m`` (``NavConfig.fallback_lethal_radius_m``; off by default),
 ``candidate_pursuit_steps`` (``NavConfig.candidate_pursuit_steps``, default 80), ``approach_known_free_m``
-(``NavConfig.approach_known_free_m``; off by default), and ``initiator.KEY`` / ``validator.KEY`` for the
+(``NavConfig.approach_known_free_m``; off by default), ``stop_min_view_frac`` (``NavConfig.stop_min_view_frac``;
+off by default), and ``initiator.KEY`` / ``validator.KEY`` for the
 perception backend's config (``initiator.model_path=DIR`` for the hf backends).
 """
 
@@ -69,6 +70,7 @@ OPTIONS = (
     "fallback_lethal_radius_m",
     "candidate_pursuit_steps",
     "approach_known_free_m",
+    "stop_min_view_frac",
 )
 """Every option the navigation methods read; any other key is refused (a typo would otherwise go unnoticed)."""
 
@@ -117,6 +119,8 @@ def check_options(o: dict[str, str], initiator: str = "sim", perception: str = "
         )
     if "approach_known_free_m" in o:  # NavConfig checks the range
         NavConfig(approach_known_free_m=_float_opt(o, "approach_known_free_m", 1.0))
+    if "stop_min_view_frac" in o:  # NavConfig checks the range
+        NavConfig(stop_min_view_frac=_float_opt(o, "stop_min_view_frac", 1 / 15360))
     check_backend_config("initiator", o.get("initiator", initiator), backend_options(o, "initiator."))
     v_opts = backend_options(o, "validator.")
     if perception == "doubly-right":
@@ -175,6 +179,9 @@ class NavMethod:
         if "approach_known_free_m" in o:
             r = _float_opt(o, "approach_known_free_m", 1.0)
             self.nav.config = replace(self.nav.config, approach_known_free_m=r)
+        if "stop_min_view_frac" in o:
+            f = _float_opt(o, "stop_min_view_frac", 1 / 15360)
+            self.nav.config = replace(self.nav.config, stop_min_view_frac=f)
         self.task: EpisodeTask | None = None
 
     def reset(self, task: EpisodeTask, frame: Frame) -> None:

@@ -29,6 +29,11 @@ class NavConfig:
     stop_distance_m: float = 0.92
     """Stop only when the detection's nearest depth point is this close (the success rule measures to the
     object's footprint, which is never farther than its nearest visible point)."""
+    stop_min_view_frac: float | None = None
+    """Stop only when the confirmed detection also covers at least this fraction of the image (its mask's
+    pixels, else its box), e.g. ``1/15360``: 20 pixels at 640 × 480, twice the RoboTHOR "in view" minimum;
+    otherwise keep facing and re-viewing it. A detector can report a sliver at the image edge that success
+    rules do not count as in view. None (default): any detection (the published results were run so)."""
     approach_tolerance_m: float = 0.6
     """Plan to within this of a candidate's position (the object itself sits on obstacle cells)."""
     candidate_tolerances_m: tuple[float, ...] = (0.8, 1.0, 1.3)
@@ -77,6 +82,9 @@ class NavConfig:
         r, wide = self.fallback_lethal_radius_m, self.costmap.lethal_radius_m
         if r is not None and not 0.0 < r < wide:  # NaN fails too
             raise ValueError(f"fallback_lethal_radius_m must be between 0 and {wide} m, got {r}")
+        f = self.stop_min_view_frac
+        if f is not None and not 0.0 < f <= 0.5:
+            raise ValueError(f"stop_min_view_frac must be in (0, 0.5], got {f}")
         a = self.approach_known_free_m
         if a is not None and not 0.0 < a <= 3.0:
             raise ValueError(f"approach_known_free_m must be in (0, 3] m, got {a}")

@@ -200,8 +200,24 @@ class Navigator:
                 continue
             if needs_agree and det_id != agreed_now:
                 continue
-            return next(d for d in percep.detections if d.det_id == det_id)
+            d = next(d for d in percep.detections if d.det_id == det_id)
+            if not self._in_view_enough(d, depth.shape):
+                continue  # a sliver at the image's edge: face it and look again (the candidate stays the goal)
+            return d
         return None
+
+    def _in_view_enough(self, d: Detection, image_hw: tuple[int, ...]) -> bool:
+        """Whether the detection covers ``NavConfig.stop_min_view_frac`` of the image (always, when None)."""
+        frac = self.config.stop_min_view_frac
+        if frac is None:
+            return True
+        h, w = image_hw[:2]
+        if d.mask is not None:
+            px = float(np.count_nonzero(d.mask))
+        else:
+            x0, y0, x1, y1 = d.box_xyxy
+            px = max(0.0, x1 - x0) * max(0.0, y1 - y0)
+        return px >= frac * h * w
 
     def _vetoed(self, xy_m: tuple[float, float]) -> bool:
         m = self.map
