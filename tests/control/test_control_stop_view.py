@@ -58,7 +58,9 @@ def test_an_episode_that_stopped_on_a_one_pixel_sliver_now_succeeds() -> None:
         method, priv = make_method(spec, MethodContext(seed=0, options=options))
         records[bool(options)] = run_episode(method, priv, ep, RunOptions())
     off, on = records[False], records[True]
-    assert off["stopped"] and not off["success"] and off["target_pixels"] < k and off["target_distance_m"] < 1.0
+    assert (
+        off["stopped"] and not off["success"] and off["target_pixels"] < k and off["target_distance_m"] < 1.0
+    )
     assert on["stopped"] and on["success"] and on["target_pixels"] >= k
     assert on["steps"] <= off["steps"] + 5  # turning to it costs a step or two, not a search
 
