@@ -48,6 +48,14 @@ stream_a() {
     stage $B --suite robothor --method $m --method-opt approach_known_free_m=1.0 \
       --method-opt candidate_pursuit_steps=200 --episodes 200 --out $R/option-approach-pursuit/$m
   done
+  # stop only once the target covers 6.5e-5 of the image (docs/agent.md), against the same episodes
+  for m in oracle-perception doubly-right; do
+    stage $B --suite robothor --method $m --method-opt stop_min_view_frac=6.5e-5 --episodes 200 \
+      --out $R/option-stop-view/$m
+  done
+  stage $B --suite robothor --method oracle-perception --method-opt approach_known_free_m=1.0 \
+    --method-opt candidate_pursuit_steps=200 --method-opt stop_min_view_frac=6.5e-5 --episodes 200 \
+    --out $R/option-all3/oracle-perception
 }
 stream_b() {
   for n in 25 50 75 100; do pasture "uncommon appearance appearance-distract spatial spatial-distract" $n; done

@@ -331,3 +331,20 @@ option_table(
     "both",
     "`--method-opt approach_known_free_m=1.0 --method-opt candidate_pursuit_steps=200`",
 )
+option_table(
+    "stopping only once the target is well in view",
+    "option-stop-view",
+    "stop rule",
+    "any detection of it (main run)",
+    "its pixels ≥ 6.5e-5 of the image",
+    "`--method-opt stop_min_view_frac=6.5e-5`, docs/agent.md",
+)
+option_table(
+    "the standing point, the 200-step pursuit budget and the view rule together",
+    "option-all3",
+    "options",
+    "none (main run)",
+    "all three",
+    "`--method-opt approach_known_free_m=1.0 --method-opt candidate_pursuit_steps=200 "
+    "--method-opt stop_min_view_frac=6.5e-5`",
+)
