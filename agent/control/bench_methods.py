@@ -16,7 +16,7 @@ and ``--method-opt`` keys ``policy`` (esc|nearest), ``consistent_hits``, ``min_v
 ``fallback_lethal_radius_m`` (``NavConfig.fallback_lethal_radius_m``; off by default),
 ``candidate_pursuit_steps`` (``NavConfig.candidate_pursuit_steps``, default 80), ``approach_known_free_m``
 (``NavConfig.approach_known_free_m``; off by default), ``stop_min_view_frac`` (``NavConfig.stop_min_view_frac``;
-off by default), and ``initiator.KEY`` / ``validator.KEY`` for the
+off by default), ``candidate_switch_margin_m`` (``NavConfig.candidate_switch_margin_m``; off by default), and ``initiator.KEY`` / ``validator.KEY`` for the
 perception backend's config (``initiator.model_path=DIR`` for the hf backends).
 """
 
@@ -71,6 +71,7 @@ OPTIONS = (
     "candidate_pursuit_steps",
     "approach_known_free_m",
     "stop_min_view_frac",
+    "candidate_switch_margin_m",
 )
 """Every option the navigation methods read; any other key is refused (a typo would otherwise go unnoticed)."""
 
@@ -121,6 +122,8 @@ def check_options(o: dict[str, str], initiator: str = "sim", perception: str = "
         NavConfig(approach_known_free_m=_float_opt(o, "approach_known_free_m", 1.0))
     if "stop_min_view_frac" in o:  # NavConfig checks the range
         NavConfig(stop_min_view_frac=_float_opt(o, "stop_min_view_frac", 1 / 15360))
+    if "candidate_switch_margin_m" in o:  # NavConfig checks the range
+        NavConfig(candidate_switch_margin_m=_float_opt(o, "candidate_switch_margin_m", 1.5))
     check_backend_config("initiator", o.get("initiator", initiator), backend_options(o, "initiator."))
     v_opts = backend_options(o, "validator.")
     if perception == "doubly-right":
@@ -182,6 +185,9 @@ class NavMethod:
         if "stop_min_view_frac" in o:
             f = _float_opt(o, "stop_min_view_frac", 1 / 15360)
             self.nav.config = replace(self.nav.config, stop_min_view_frac=f)
+        if "candidate_switch_margin_m" in o:
+            s = _float_opt(o, "candidate_switch_margin_m", 1.5)
+            self.nav.config = replace(self.nav.config, candidate_switch_margin_m=s)
         self.task: EpisodeTask | None = None
 
     def reset(self, task: EpisodeTask, frame: Frame) -> None:

@@ -4,7 +4,7 @@ drnav agent --robot ID --sim [--seed S] [--initiator sim] [--validator sim|none]
             [--perception-profile P] [--rate X] [--max-steps N] [--connect tcp/127.0.0.1:7447]
             [--listen tcp/127.0.0.1:0] [--zenoh-config FILE] [--world-priors default|shuffled]
             [--initiator-opt K=V] [--validator-opt K=V] [--fallback-lethal-radius M]
-            [--approach-known-free M] [--stop-min-view-frac F]
+            [--approach-known-free M] [--stop-min-view-frac F] [--candidate-switch-margin M]
 
 SIGTERM or SIGINT shut it down cleanly: a running mission ends as interrupted, the liveliness token is
 dropped and the Zenoh session closed.
@@ -77,6 +77,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--stop-min-view-frac", type=float, default=None, metavar="F",
         help="stop only once the target covers this fraction of the image, e.g. 6.5e-5 (default off)",
     )  # fmt: skip
+    parser.add_argument(
+        "--candidate-switch-margin", type=float, default=None, metavar="M",
+        help="keep pursuing a confirmed target unless another is M metres nearer, e.g. 1.5 (default off)",
+    )  # fmt: skip
     parser.add_argument("--zenoh-config", help="Zenoh JSON5 config file (routers, TLS, access control)")
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
 
@@ -101,6 +105,7 @@ def nav_config(args: argparse.Namespace) -> NavConfig:
         "fallback_lethal_radius_m": ("--fallback-lethal-radius", args.fallback_lethal_radius),
         "approach_known_free_m": ("--approach-known-free", args.approach_known_free),
         "stop_min_view_frac": ("--stop-min-view-frac", args.stop_min_view_frac),
+        "candidate_switch_margin_m": ("--candidate-switch-margin", args.candidate_switch_margin),
     }
     for name, (flag, value) in fields.items():  # one at a time, so the error names its flag
         try:

@@ -61,6 +61,11 @@ class NavConfig:
     """An unconfirmed candidate is approached only while it was proposed within this many steps."""
     candidate_pursuit_steps: int = 80
     """Steps a candidate may be the goal in all before it is given up (bounds time on false positives)."""
+    candidate_switch_margin_m: float | None = None
+    """Keep pursuing a confirmed candidate unless another confirmed one is nearer by more than this (metres,
+    straight line), instead of always heading for the nearest: two confirmed candidates in different rooms
+    can trade places as the nearest while the path winds, and the robot then reaches neither before both
+    pursuit budgets run out. None (default): always the nearest (the published results were run so)."""
     candidate_patience_steps: int = 14
     """Steps near an unconfirmed (or not re-detected) candidate before it is given up."""
     veto_limit: int = 3
@@ -82,6 +87,9 @@ class NavConfig:
         r, wide = self.fallback_lethal_radius_m, self.costmap.lethal_radius_m
         if r is not None and not 0.0 < r < wide:  # NaN fails too
             raise ValueError(f"fallback_lethal_radius_m must be between 0 and {wide} m, got {r}")
+        s = self.candidate_switch_margin_m
+        if s is not None and not 0.0 <= s <= 20.0:
+            raise ValueError(f"candidate_switch_margin_m must be in [0, 20] m, got {s}")
         f = self.stop_min_view_frac
         if f is not None and not 0.0 < f <= 0.5:
             raise ValueError(f"stop_min_view_frac must be in (0, 0.5], got {f}")

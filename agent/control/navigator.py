@@ -247,8 +247,15 @@ class Navigator:
             self.frontiers.update()
             return Action.ROTATE_LEFT
 
+        g = self.goal
+        pursued = g.candidate if g is not None and g.kind in ("candidate", "viewpoint") else None
         cand = self.candidates.best_goal(
-            robot, c.goal_approach_radius_m, self.steps, c.candidate_recent_steps
+            robot,
+            c.goal_approach_radius_m,
+            self.steps,
+            c.candidate_recent_steps,
+            current=pursued,
+            switch_margin_m=c.candidate_switch_margin_m,
         )
         if cand is not None:
             self.status = "verifying" if not cand.confirmed else "exploring"

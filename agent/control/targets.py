@@ -128,14 +128,30 @@ class CandidateSet:
         max_unconfirmed_m: float,
         step: int = 0,
         recent_steps: int = 10**9,
+        current: Candidate | None = None,
+        switch_margin_m: float | None = None,
     ) -> Candidate | None:
         """The confirmed candidate nearest the robot, else the nearest unconfirmed one within range that was
         proposed in the last ``recent_steps`` steps (a one-off false proposal is not chased for long: a real
-        target keeps being proposed as the robot turns toward it and closes in)."""
+        target keeps being proposed as the robot turns toward it and closes in).
+
+        With ``switch_margin_m``, a confirmed ``current`` (the candidate being pursued) stays the goal unless
+        another confirmed one is nearer by more than that margin (straight-line metres): the nearest of two
+        confirmed candidates in different rooms flips as the path winds, and pursuing each in turn reaches
+        neither."""
         live = self.live()
         conf = [c for c in live if c.confirmed]
         if conf:
-            return min(conf, key=lambda c: math.dist(c.xy_m, robot_xy_m))
+            best = min(conf, key=lambda c: math.dist(c.xy_m, robot_xy_m))
+            if (
+                switch_margin_m is not None
+                and current is not None
+                and current in conf
+                and current is not best
+            ):
+                if math.dist(best.xy_m, robot_xy_m) >= math.dist(current.xy_m, robot_xy_m) - switch_margin_m:
+                    return current
+            return best
         near = [
             c
             for c in live

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from agent.control import (
     CandidateSet,
@@ -17,6 +18,7 @@ from agent.control import (
 )
 from agent.geometry import Pose2D
 from agent.sim.frame import Action
+from tests.control._methods import nav_method
 
 CFG = StepConfig()
 
@@ -84,3 +86,28 @@ def test_validator_and_multiview_rules():
     assert c.confirmed
     f.drop(c, "test")
     assert not c.confirmed and f.best_goal((0.0, 0.0), 5.0) is None
+
+
+def test_a_pursued_confirmed_candidate_keeps_the_goal_within_the_switch_margin():
+    cs = CandidateSet(ConfirmConfig(rule="single"))
+    cup = cs.observe((2.4, 6.5), 0.9, 0.8, 1)  # two confirmed candidates 6.5 m apart, in different rooms
+    mug = cs.observe((0.6, 0.1), 0.5, 0.8, 2)
+    assert cup.confirmed and mug.confirmed
+    between = (1.2, 3.6)  # the cup is 3.0 m away, the mug 3.6 m
+    # by default the nearest wins, whichever was being pursued: as the path winds, the goal flips
+    assert cs.best_goal(between, 5.0) is cup
+    assert cs.best_goal(between, 5.0, current=mug) is cup
+    # with a margin the pursued one stays the goal until another is clearly nearer
+    assert cs.best_goal(between, 5.0, current=mug, switch_margin_m=1.5) is mug
+    assert cs.best_goal((2.0, 5.8), 5.0, current=mug, switch_margin_m=1.5) is cup  # 0.8 m against 5.8 m
+    assert cs.best_goal(between, 5.0, current=None, switch_margin_m=1.5) is cup
+    cs.drop(mug, "test")  # a dropped one is no longer held on to
+    assert cs.best_goal(between, 5.0, current=mug, switch_margin_m=1.5) is cup
+
+
+def test_the_switch_margin_option_is_checked_and_reaches_the_navigator():
+    assert nav_method(candidate_switch_margin_m="1.5").nav.config.candidate_switch_margin_m == 1.5
+    assert nav_method().nav.config.candidate_switch_margin_m is None
+    for bad in ("-1", "50", "far"):
+        with pytest.raises(ValueError, match="candidate_switch_margin_m"):
+            nav_method(candidate_switch_margin_m=bad)
