@@ -56,6 +56,11 @@ stream_a() {
   stage $B --suite robothor --method oracle-perception --method-opt approach_known_free_m=1.0 \
     --method-opt candidate_pursuit_steps=200 --method-opt stop_min_view_frac=6.5e-5 --episodes 200 \
     --out $R/option-all3/oracle-perception
+  # hold on to the pursued confirmed candidate unless another is 1.5 m nearer (docs/agent.md)
+  for m in esc doubly-right oracle-perception; do
+    stage $B --suite robothor --method $m --method-opt candidate_switch_margin_m=1.5 --episodes 200 \
+      --out $R/option-switch/$m
+  done
 }
 stream_b() {
   for n in 25 50 75 100; do pasture "uncommon appearance appearance-distract spatial spatial-distract" $n; done

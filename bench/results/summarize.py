@@ -348,3 +348,11 @@ option_table(
     "`--method-opt approach_known_free_m=1.0 --method-opt candidate_pursuit_steps=200 "
     "--method-opt stop_min_view_frac=6.5e-5`",
 )
+option_table(
+    "holding on to the pursued confirmed candidate",
+    "option-switch",
+    "goal choice",
+    "nearest confirmed candidate (main run)",
+    "pursued one unless another is 1.5 m nearer",
+    "`--method-opt candidate_switch_margin_m=1.5`, docs/agent.md",
+)
