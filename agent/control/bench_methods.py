@@ -16,7 +16,8 @@ and ``--method-opt`` keys ``policy`` (esc|nearest), ``consistent_hits``, ``min_v
 ``fallback_lethal_radius_m`` (``NavConfig.fallback_lethal_radius_m``; off by default),
 ``candidate_pursuit_steps`` (``NavConfig.candidate_pursuit_steps``, default 80), ``approach_known_free_m``
 (``NavConfig.approach_known_free_m``; off by default), ``stop_min_view_frac`` (``NavConfig.stop_min_view_frac``;
-off by default), ``candidate_switch_margin_m`` (``NavConfig.candidate_switch_margin_m``; off by default), and ``initiator.KEY`` / ``validator.KEY`` for the
+off by default), ``candidate_switch_margin_m`` (``NavConfig.candidate_switch_margin_m``; off by default),
+``disagreements_in_a_row`` (0|1, ``DoublyRightConfig.disagreements_in_a_row``; off by default), and ``initiator.KEY`` / ``validator.KEY`` for the
 perception backend's config (``initiator.model_path=DIR`` for the hf backends).
 """
 
@@ -33,6 +34,7 @@ from agent.control.perceive import DoublyRightPerceiver, InitiatorOnly, Perceive
 from agent.control.targets import ConfirmConfig, ConfirmRule
 from agent.perception import (
     PROFILES,
+    DoublyRightConfig,
     TargetSpec,
     build_doubly_right,
     check_backend_config,
@@ -72,6 +74,7 @@ OPTIONS = (
     "approach_known_free_m",
     "stop_min_view_frac",
     "candidate_switch_margin_m",
+    "disagreements_in_a_row",
 )
 """Every option the navigation methods read; any other key is refused (a typo would otherwise go unnoticed)."""
 
@@ -122,6 +125,10 @@ def check_options(o: dict[str, str], initiator: str = "sim", perception: str = "
         NavConfig(approach_known_free_m=_float_opt(o, "approach_known_free_m", 1.0))
     if "stop_min_view_frac" in o:  # NavConfig checks the range
         NavConfig(stop_min_view_frac=_float_opt(o, "stop_min_view_frac", 1 / 15360))
+    if o.get("disagreements_in_a_row", "0") not in ("0", "1"):
+        raise ValueError(f"option disagreements_in_a_row must be 0 or 1, got {o['disagreements_in_a_row']!r}")
+    if "disagreements_in_a_row" in o and perception != "doubly-right":
+        raise ValueError("option disagreements_in_a_row given, but this method has no validator")
     if "candidate_switch_margin_m" in o:  # NavConfig checks the range
         NavConfig(candidate_switch_margin_m=_float_opt(o, "candidate_switch_margin_m", 1.5))
     check_backend_config("initiator", o.get("initiator", initiator), backend_options(o, "initiator."))
@@ -159,6 +166,7 @@ class NavMethod:
                     seed=ctx.seed,
                     initiator_options=i_opts,
                     validator_options=v_opts,
+                    config=DoublyRightConfig(disagreements_in_a_row=o.get("disagreements_in_a_row") == "1"),
                 )  # fmt: skip
             )
         else:

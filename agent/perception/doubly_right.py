@@ -48,6 +48,11 @@ class DoublyRightConfig:
     max_reviews_per_candidate: int = 3
     """Validator reviews a candidate gets before it is exhausted (vetoed for good). Three views: the first
     sighting plus two closer looks, enough for a small-crop error to be corrected without looping."""
+    disagreements_in_a_row: bool = False
+    """Exhaust a candidate only after ``max_reviews_per_candidate`` disagreements in a row: an agreement resets
+    the count. The bound exists to stop re-examining a proposal the validator keeps rejecting; counted over a
+    whole approach, a real target the validator agreed with seven times is exhausted by its third disagreement.
+    False (default): every disagreement counts (the published results were run so)."""
     max_reviews_per_frame: int = 2
     """Target proposals reviewed per frame, best score first (a VLM call each)."""
     reassess_threshold_factors: tuple[float, ...] = (0.7, 0.45)
@@ -138,6 +143,8 @@ class DoublyRight:
             if v.kind is VerdictKind.AGREE:
                 cand.confirmed = True
                 out.confirmed = det
+                if cfg.disagreements_in_a_row:
+                    cand.disagreements = 0
                 continue
             out.rejected.append(det)
             cand.disagreements += 1

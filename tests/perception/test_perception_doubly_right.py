@@ -213,3 +213,27 @@ def test_frame_with_only_exhausted_candidates_is_still_reviewed() -> None:
     assert (
         len(both.rejected) == 1 and both.rejected[0].mask[frame.instance_ids == 1].all()
     )  # once, not per pass
+
+
+@pytest.mark.parametrize("in_a_row", [False, True])
+def test_a_true_target_is_exhausted_only_by_disagreements_in_a_row_when_asked(in_a_row: bool) -> None:
+    """A validator that agrees with the real mug half the time: counted over the whole approach, three
+    disagreements exhaust it even between agreements; with ``disagreements_in_a_row`` only three in a row do."""
+    mug = Obj(1, "Mug", (60, 100), (40, 100), depth_m=1.0)
+    frame = make_frame([mug])
+    coin = {**PERFECT_V, "tpr_max": 0.5, "tpr_min": 0.5, "seed": 3}
+    cfg = DoublyRightConfig(max_reviews_per_candidate=3, disagreements_in_a_row=in_a_row)
+    dr = DoublyRight(get_initiator("sim", **PERFECT_I), get_validator("sim", **coin), cfg)
+    history: list[VerdictKind] = []
+    for k in range(40):
+        step = dr.process(at_step(frame, k), Prompts(MUG))
+        history += [v.kind for v in step.verdicts if v.detection is not None]
+    (cand,) = dr.tracker.candidates
+    assert VerdictKind.AGREE in history and VerdictKind.DISAGREE in history  # the validator really wavered
+    kinds = "".join("a" if v is VerdictKind.AGREE else "d" for v in history)
+    if in_a_row:
+        assert cand.exhausted == ("ddd" in kinds)
+        if cand.exhausted:  # reviewing stopped right after the third disagreement in a row
+            assert kinds.endswith("ddd") and "ddd" not in kinds[:-1]
+    else:
+        assert cand.exhausted and kinds.count("d") == 3 and kinds.endswith("d")
