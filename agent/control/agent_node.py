@@ -24,7 +24,7 @@ from agent.control.sim_source import SimSource
 from agent.control.target_words import parse_target
 from agent.control.targets import ConfirmConfig
 from agent.control.telemetry import camera_msg, detections_msg, frontiers_msg, map_msg, path_msg, verdict_msgs
-from agent.perception import PerceptionStep, TargetSpec, build_doubly_right
+from agent.perception import DoublyRightConfig, PerceptionStep, TargetSpec, build_doubly_right
 from agent.planning import get_planner
 from agent.policy import get_policy
 from agent.sim.frame import Action
@@ -62,6 +62,8 @@ class AgentOptions:
     """Settings of the initiator backend's config (``model_path`` for the hf backends), strings allowed."""
     validator_options: dict[str, str] = field(default_factory=dict)
     """Settings of the validator backend's config, likewise."""
+    disagreements_in_a_row: bool = False
+    """``DoublyRightConfig.disagreements_in_a_row``: a candidate is exhausted only by vetoes in a row."""
 
 
 @dataclass(slots=True)
@@ -122,6 +124,7 @@ class AgentNode:
                 profile=o.perception_profile,
                 initiator_options=i_opts,
                 validator_options=v_opts,
+                config=DoublyRightConfig(disagreements_in_a_row=o.disagreements_in_a_row),
             )  # fmt: skip
         )
 

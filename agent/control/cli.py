@@ -5,6 +5,7 @@ drnav agent --robot ID --sim [--seed S] [--initiator sim] [--validator sim|none]
             [--listen tcp/127.0.0.1:0] [--zenoh-config FILE] [--world-priors default|shuffled]
             [--initiator-opt K=V] [--validator-opt K=V] [--fallback-lethal-radius M]
             [--approach-known-free M] [--stop-min-view-frac F] [--candidate-switch-margin M]
+            [--disagreements-in-a-row]
 
 SIGTERM or SIGINT shut it down cleanly: a running mission ends as interrupted, the liveliness token is
 dropped and the Zenoh session closed.
@@ -80,6 +81,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--candidate-switch-margin", type=float, default=None, metavar="M",
         help="keep pursuing a confirmed target unless another is M metres nearer, e.g. 1.5 (default off)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--disagreements-in-a-row", action="store_true",
+        help="give up on a target candidate only after validator vetoes in a row, not in all (default off)",
     )  # fmt: skip
     parser.add_argument("--zenoh-config", help="Zenoh JSON5 config file (routers, TLS, access control)")
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
@@ -185,6 +190,7 @@ def run(args: argparse.Namespace) -> int:
             perception_profile=args.perception_profile, planner=args.planner, policy=args.policy,
             rate_hz=args.rate, max_steps=args.max_steps, nav=nav,
             initiator_options=backend["--initiator-opt"], validator_options=backend["--validator-opt"],
+            disagreements_in_a_row=args.disagreements_in_a_row,
         )  # fmt: skip
         try:
             node = AgentNode(bus, source, opts)
