@@ -61,6 +61,11 @@ stream_a() {
     stage $B --suite robothor --method $m --method-opt candidate_switch_margin_m=1.5 --episodes 200 \
       --out $R/option-switch/$m
   done
+  # exhaust a candidate only by validator disagreements in a row (docs/agent.md)
+  for m in doubly-right doubly-right-mv; do
+    stage $B --suite robothor --method $m --method-opt disagreements_in_a_row=1 --episodes 200 \
+      --out $R/option-in-a-row/$m
+  done
 }
 stream_b() {
   for n in 25 50 75 100; do pasture "uncommon appearance appearance-distract spatial spatial-distract" $n; done

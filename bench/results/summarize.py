@@ -356,3 +356,11 @@ option_table(
     "pursued one unless another is 1.5 m nearer",
     "`--method-opt candidate_switch_margin_m=1.5`, docs/agent.md",
 )
+option_table(
+    "exhausting a candidate only by validator disagreements in a row",
+    "option-in-a-row",
+    "exhausted by",
+    "3 disagreements in all (main run)",
+    "3 in a row",
+    "`--method-opt disagreements_in_a_row=1`, docs/agent.md",
+)
