@@ -7,28 +7,18 @@ import argparse
 
 import pytest
 
-from agent.bench import MethodContext
 from agent.control.agent_node import AgentNode, AgentOptions
-from agent.control.bench_methods import NavMethod, check_options
+from agent.control.bench_methods import check_options
 from agent.control.cli import add_arguments
 from agent.control.perceive import DoublyRightPerceiver
-
-
-def _doubly_right(**options: str) -> NavMethod:
-    return NavMethod(
-        MethodContext(seed=0, options=dict(options)),
-        policy="esc",
-        perception="doubly-right",
-        rule="validator",
-        initiator="sim",
-    )
+from tests.control._methods import doubly_right_method
 
 
 def test_the_bench_option_reaches_doubly_right_and_is_checked() -> None:
     for value, expected in (("1", True), ("0", False)):
-        p = _doubly_right(disagreements_in_a_row=value).perceiver
+        p = doubly_right_method(disagreements_in_a_row=value).perceiver
         assert isinstance(p, DoublyRightPerceiver) and p.dr.config.disagreements_in_a_row is expected
-    p = _doubly_right().perceiver
+    p = doubly_right_method().perceiver
     assert isinstance(p, DoublyRightPerceiver) and not p.dr.config.disagreements_in_a_row
     with pytest.raises(ValueError, match="disagreements_in_a_row must be 0 or 1"):
         check_options({"disagreements_in_a_row": "yes"})
@@ -36,7 +26,7 @@ def test_the_bench_option_reaches_doubly_right_and_is_checked() -> None:
         check_options({"disagreements_in_a_row": "1"}, perception="initiator")
 
 
-def test_the_agent_flag_reaches_doubly_right() -> None:
+def test_the_agent_flag_reachesdoubly_right_method() -> None:
     parser = argparse.ArgumentParser()
     add_arguments(parser)
     assert parser.parse_args(["--robot", "r0", "--sim", "--disagreements-in-a-row"]).disagreements_in_a_row
